@@ -2,7 +2,8 @@
 
 Study: quarter car k_w (8 values) x c_w (5 values), braking scenario (18.5 s to brake release
 + 0.5 s, ~5.4 s simulated at 1 ms), KPIs dive_braking, spring_share_braking, stopping_distance.
-Measured per configuration: cluster start-up, sweep wall time (tasks submitted -> last row),
+Measured per configuration: cluster start-up (workers started and warmed up: imports done, as
+``sweep.run_tasks`` does), sweep wall time (tasks submitted -> last row),
 the runs' own wall time inside the workers, and the per-run Dask overhead
 
     overhead = (sweep wall time * workers - sum of in-worker run times) / runs
@@ -99,6 +100,7 @@ def measure(workers: int, st) -> dict:
     cl = sweep._local_cluster(workers)
     c = Client(cl)
     c.wait_for_workers(workers)
+    c.run(sweep.warm_up, st.application)   # as run_tasks does for its own clusters
     start = time.perf_counter() - t
     try:
         with tempfile.TemporaryDirectory() as d:

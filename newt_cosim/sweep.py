@@ -458,13 +458,38 @@ def execute_run(task: dict, system_data: bytes | None = None) -> dict:
 
 # ------------------------------------------------------------------------------------ dispatch
 
+#: Dask settings for the LocalCluster's workers. A run is one long CPU-bound task in the
+#: worker's compute thread; every wake-up of the worker's other threads takes the GIL from it.
+#: With the dashboard off nobody reads the statistical profiler (a 10 ms stack sampler) or the
+#: 500 ms system monitor, and a 20 ms event-loop tick is far finer than needed for tasks of
+#: 0.1-10 s. Measured on the 2-core machine: runs 4-7 % faster in the worker
+#: (benchmarks/bench_sweep.py). Memory monitoring and heartbeats keep their defaults.
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+}
+
+
 def _local_cluster(n_workers: int):
     import logging
 
+    import dask
     from dask.distributed import LocalCluster
 
-    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR)
+    with dask.config.set(WORKER_CONFIG):   # the nannies hand this config to their workers
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=logging.ERROR)
+
+
+def warm_up(application: str) -> str:
+    """Import the orchestrator and the application in a worker (Dask ``client.run``), so the
+    first run of every worker does not pay the imports inside the sweep; returns the pid."""
+    import orchestrator  # noqa: F401
+
+    load_application(application)
+    return f"{platform.node()}:{os.getpid()}"
 
 
 def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
@@ -475,7 +500,8 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
     ``serial``: in this process, one after the other. Otherwise a Dask ``client`` (given), a
     scheduler address, or a new LocalCluster of ``max_workers`` (default: CPU count) worker
     processes with one thread each. A worker that dies (e.g. a segfault in an FMU) gives a
-    ``crashed`` row after Dask's retries. Returns timing info (``cluster_start_s``, ``run_s``).
+    ``crashed`` row after Dask's retries. Returns timing info: ``cluster_start_s`` (cluster
+    started or connected, workers warmed up by :func:`warm_up`), ``run_s``, ``workers``.
     """
     info = {"cluster_start_s": 0.0, "run_s": 0.0, "workers": 1}
     bar = _bar(len(tasks), progress)
@@ -502,6 +528,11 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
         try:
             remote = scheduler is not None
             info["workers"] = len(client.scheduler_info().get("workers", {}))
+            if tasks:   # best effort: an import error shows up in every run's row anyway
+                try:
+                    client.run(warm_up, tasks[0]["application"])
+                except Exception:  # noqa: BLE001
+                    pass
             info["cluster_start_s"] = time.perf_counter() - t
             t = time.perf_counter()
             data = None

@@ -303,3 +303,21 @@ def test_example_spec_parses_and_checks(ssp):
     s.system = str(ssp)
     NEWT.check(s)
     assert len(sweep.sample(s)) == 6
+
+
+def test_local_cluster_workers_get_the_sweep_config_and_warm_up(client):
+    """The nannies must hand WORKER_CONFIG to their worker processes (else the settings would
+    only reach the client), and warm_up imports the application in every worker."""
+    import dask
+
+    def worker_config():
+        return {k: dask.config.get(k) for k in sweep.WORKER_CONFIG}
+
+    got = client.run(worker_config)
+    assert len(got) == 2
+    for cfg in got.values():
+        assert cfg == sweep.WORKER_CONFIG
+    pids = client.run(sweep.warm_up, "newt")
+    assert len(set(pids.values())) == 2
+    loaded = client.run(lambda: "newt_cosim.study_newt" in __import__("sys").modules)
+    assert all(loaded.values())
