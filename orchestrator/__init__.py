@@ -4,12 +4,14 @@ Knows nothing of Newt: it loads an SSD, checks it, instantiates the FMUs with FM
 with a fixed-step Jacobi or Gauss-Seidel algorithm.
 
 Public API: :func:`simulate`, :func:`check_system`, :class:`SimulationResult`,
+:class:`ExtractionCache` (reuse extracted archives across runs, for sweeps),
 :func:`validate_ssd`, :func:`read_ssv` / :func:`write_ssv`, and the errors in
 :mod:`orchestrator.errors`.
 """
 
 __version__ = "0.1.0"
 
+from .cache import ExtractionCache  # noqa: E402
 from .errors import (ConnectionError_, FMUError, InitialisationError,  # noqa: E402
                      OrchestratorError, OutputError, ParameterError, SimulationError,
                      SimulationInterrupted, SSPError, UnsafeArchiveError)
@@ -17,7 +19,7 @@ from .simulation import SimulationResult, check_system, simulate  # noqa: E402
 from .ssp import open_ssp, read_ssd, validate_ssd  # noqa: E402
 from .ssv import read_ssv, write_ssv  # noqa: E402
 
-__all__ = ["simulate", "check_system", "SimulationResult", "validate_ssd", "open_ssp", "read_ssd",
+__all__ = ["simulate", "check_system", "SimulationResult", "ExtractionCache", "validate_ssd", "open_ssp", "read_ssd",
            "read_ssv", "write_ssv", "OrchestratorError", "SSPError", "UnsafeArchiveError",
            "ConnectionError_", "ParameterError", "FMUError", "SimulationError",
            "SimulationInterrupted", "InitialisationError", "OutputError"]

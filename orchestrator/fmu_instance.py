@@ -86,9 +86,13 @@ class FMUInstance:
     model_description : fmpy ModelDescription
         As checked by :func:`orchestrator.system.read_fmu`; its GUID must match the extracted
         FMU's (guards against the file changing between check and run).
+    cache : orchestrator.cache.ExtractionCache, optional
+        Lease the extracted FMU from this cache (with ``sha256``, the FMU file's hash) instead
+        of extracting it into a temporary folder; given back by :meth:`close`.
+    sha256 : str, optional
     """
 
-    def __init__(self, name, fmu_path, model_description):
+    def __init__(self, name, fmu_path, model_description, cache=None, sha256=None):
         self.name = name
         self.log = logging.getLogger(f"orchestrator.fmu.{name}")
         self.log_lines = collections.deque(maxlen=MAX_LOG_LINES)
@@ -98,9 +102,15 @@ class FMUInstance:
         self.fmu = None
         self.instantiated = False
         self.failed_status = None   # 'error' / 'fatal' after a failed call
-        self._tmp = tempfile.mkdtemp(prefix=f"orchestrator_fmu_{_safe(name)}_")
+        self._cache = None
+        self._tmp = None
         try:
-            safe_extract(fmu_path, self._tmp)
+            if cache is not None and sha256:
+                self._tmp = str(cache.acquire(fmu_path, sha256))
+                self._cache = cache
+            else:
+                self._tmp = tempfile.mkdtemp(prefix=f"orchestrator_fmu_{_safe(name)}_")
+                safe_extract(fmu_path, self._tmp)
             md = model_description
             extracted = _extracted_guid(Path(self._tmp) / "modelDescription.xml")
             if extracted != model_description.guid:
@@ -230,6 +240,7 @@ class FMUInstance:
         After fmi2Error only fmi2FreeInstance is legal; after fmi2Fatal nothing is, so the
         instance and library are then deliberately leaked.
         """
+        freed = False
         try:
             if self.failed_status == "fatal":
                 _LEAKED.append(self)       # FMI: nothing may be called; keep callbacks valid
@@ -242,15 +253,21 @@ class FMUInstance:
                 self.fmu.fmi2FreeInstance(self.component)
             if self.fmu is not None and self.failed_status != "fatal":
                 self.fmu.freeLibrary()
+                freed = self.failed_status is None
         finally:
             self.instantiated = False
             self.fmu = None
-            self._cleanup()
+            # a cached folder is reused only after a clean free (an FMU after an error or
+            # fatal may keep its library loaded, or files and state behind)
+            self._cleanup(reuse=freed)
 
-    def _cleanup(self):
+    def _cleanup(self, reuse=False):
         if self._tmp:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
+            if self._cache is not None:
+                self._cache.release(self._tmp, reuse=reuse)
+            else:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = self._cache = None
 
     # ------------------------------------------------------------------ values
 

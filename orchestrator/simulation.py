@@ -87,7 +87,7 @@ def _steps(start, stop, step):
 def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolation=0,
              parameter_set=None, overrides=None, start_time=None, record=None, out_dir=None,
              progress=None, inputs=None, init_tolerance=1e-10, init_max_iterations=100,
-             raise_on_failure=True, component_steps=None):
+             raise_on_failure=True, component_steps=None, cache=None):
     """Run a co-simulation of the system in an SSP.
 
     Parameters
@@ -121,13 +121,16 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         Communication steps (whole multiples of ``step``) of components that step slower than
         the base step (multi-rate, :mod:`orchestrator.multirate`); wins over the SSD's
         annotation and a fixed-step FMU's own step (which it must then equal).
+    cache : orchestrator.cache.ExtractionCache, optional
+        Reuse the SSP's and FMUs' extracted folders across runs in this process (sweeps);
+        results are identical, only extraction is skipped. Default: extract per run.
 
     Returns
     -------
     SimulationResult
     """
     wall0 = _time.perf_counter()
-    with open_ssp(ssp_path) as pkg:
+    with open_ssp(ssp_path, cache=cache) as pkg:
         ssd, system = _open_system(pkg, parameter_set, overrides)
         t0 = start_time if start_time is not None else (ssd.start_time or 0.0)
         t1 = stop_time if stop_time is not None else ssd.stop_time
@@ -148,7 +151,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         manifest["settings"]["communication_steps"] = comm_steps
         return _run(system, pkg, manifest, recorded, sources, algorithm, extrapolation,
                     float(t0), float(step), n_steps, out_dir, progress, init_tolerance,
-                    init_max_iterations, raise_on_failure, wall0)
+                    init_max_iterations, raise_on_failure, wall0, cache)
 
 
 def _open_system(pkg, parameter_set, overrides):
@@ -208,7 +211,7 @@ def _base_manifest(pkg, system, ssp_path, algorithm, extrapolation, t0, t1, step
 
 
 def _run(system, pkg, manifest, recorded, sources, algorithm, extrapolation, t0, h, n_steps,
-         out_dir, progress, init_tol, init_max, raise_on_failure, wall0):
+         out_dir, progress, init_tol, init_max, raise_on_failure, wall0, cache=None):
     instances, failure, error, rec = [], None, None, None
     stop = _Stop()
     old_handlers = {}
@@ -221,7 +224,8 @@ def _run(system, pkg, manifest, recorded, sources, algorithm, extrapolation, t0,
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old_handlers[sig] = signal.signal(sig, stop)
         for c in system.components:
-            instances.append(FMUInstance(c.name, c.fmu_path, c.model_description))
+            instances.append(FMUInstance(c.name, c.fmu_path, c.model_description,
+                                         cache=cache, sha256=c.sha256))
             stop.check(t0)
         for inst in instances:
             inst.instantiate()

@@ -285,13 +285,15 @@ class SSPPackage:
     """An opened SSP: ``root`` folder, ``ssd_path``, ``sha256``; use as a context manager.
 
     Archives are extracted into a private temporary folder (mode 0700, from
-    :func:`tempfile.mkdtemp`), removed by :meth:`close`. Errors leaving the ``with`` block
+    :func:`tempfile.mkdtemp`), removed by :meth:`close`, or leased from an
+    :class:`~orchestrator.cache.ExtractionCache` and given back by :meth:`close`. Errors leaving the ``with`` block
     name files as ``archive.ssp!member`` (:meth:`relocate`), not by the deleted temporary path.
     """
 
-    def __init__(self, path, **limits):
+    def __init__(self, path, cache=None, **limits):
         self.source = Path(path)
         self._tmp = None
+        self._cache = None      # the ExtractionCache the extracted folder is leased from
         if not self.source.exists():
             raise SSPError("SSP not found", file=self.source)
         if self.source.is_dir():
@@ -304,14 +306,18 @@ class SSPPackage:
             self.sha256 = sha256_file(self.source)
         else:
             self.sha256 = sha256_file(self.source)
-            self._tmp = tempfile.mkdtemp(prefix="orchestrator_ssp_")
-            self.root = Path(self._tmp)
+            if cache is not None:
+                self.root = cache.acquire(self.source, self.sha256, **limits)
+                self._tmp, self._cache = str(self.root), cache
+            else:
+                self._tmp = tempfile.mkdtemp(prefix="orchestrator_ssp_")
+                self.root = Path(self._tmp)
+                try:
+                    safe_extract(self.source, self._tmp, **limits)
+                except BaseException:
+                    self.close()
+                    raise
             self.ssd_path = self.root / SSD_NAME
-            try:
-                safe_extract(self.source, self._tmp, **limits)
-            except BaseException:
-                self.close()
-                raise
         if not self.ssd_path.is_file():
             self.close()
             where = "archive" if self._archive else "folder"
@@ -358,8 +364,11 @@ class SSPPackage:
 
     def close(self):
         if self._tmp is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
+            if self._cache is not None:
+                self._cache.release(self._tmp)   # read-only use: kept if unchanged
+            else:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = self._cache = None
 
     def __enter__(self):
         return self
@@ -371,9 +380,12 @@ class SSPPackage:
         self.close()
 
 
-def open_ssp(path, **limits):
-    """Open an ``.ssp`` archive, an SSP folder or a bare ``.ssd``; returns :class:`SSPPackage`."""
-    return SSPPackage(path, **limits)
+def open_ssp(path, cache=None, **limits):
+    """Open an ``.ssp`` archive, an SSP folder or a bare ``.ssd``; returns :class:`SSPPackage`.
+
+    ``cache``: an :class:`~orchestrator.cache.ExtractionCache` to lease the extracted archive
+    from (reused by the next run of the same file) instead of a temporary folder."""
+    return SSPPackage(path, cache=cache, **limits)
 
 
 # --------------------------------------------------------------------------- XML
