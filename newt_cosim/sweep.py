@@ -389,6 +389,27 @@ def generic_kpi(expr: str, res) -> float:
 # ------------------------------------------------------------------------------------ worker
 
 _SSP_CACHE: dict[str, str] = {}
+# this process's extracted SSP/FMU folders, reused by every run of a study (created by the
+# first run, removed by close_worker_cache at the end of the study)
+_EXTRACTION: list = []
+
+
+def _extraction_cache():
+    from orchestrator import ExtractionCache
+
+    if not _EXTRACTION or _EXTRACTION[0].closed:
+        _EXTRACTION[:] = [ExtractionCache()]
+    return _EXTRACTION[0]
+
+
+def close_worker_cache() -> int:
+    """Delete this process's extracted folders (Dask ``client.run`` at the end of a study);
+    returns how many runs reused them."""
+    if not _EXTRACTION:
+        return 0
+    cache = _EXTRACTION.pop()
+    cache.close()
+    return cache.reuses
 
 
 def _local_system(task, data):
@@ -430,7 +451,7 @@ def execute_run(task: dict, system_data: bytes | None = None) -> dict:
         plan = app.expand(task["run"])
         row.update({f"pre.{k}": v for k, v in plan.columns.items()})
         res = simulate(_local_system(task, system_data), progress=False, raise_on_failure=False,
-                       out_dir=task.get("run_dir"), **plan.simulate)
+                       out_dir=task.get("run_dir"), cache=_extraction_cache(), **plan.simulate)
         if res.status != "ok":
             f = res.manifest.get("failure") or {}
             row["status"] = STATUS_FAILED
@@ -508,9 +529,12 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
     try:
         if serial:
             t = time.perf_counter()
-            for task in tasks:
-                on_result(execute_run(task))
-                bar and bar.update(1)
+            try:
+                for task in tasks:
+                    on_result(execute_run(task))
+                    bar and bar.update(1)
+            finally:
+                close_worker_cache()
             info["run_s"] = time.perf_counter() - t
             return info
         from dask.distributed import Client, as_completed
@@ -565,6 +589,10 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
                     ac.add(submit(nxt))
             info["run_s"] = time.perf_counter() - t
         finally:
+            try:   # the workers' extracted folders; best effort (a worker may be gone)
+                client.run(close_worker_cache)
+            except Exception:  # noqa: BLE001
+                pass
             if own_client:
                 client.close()
             if own_cluster is not None:
