@@ -15,9 +15,11 @@ measurement (200 trivial tasks on one worker) gives Dask's bare per-task round t
 On a shared 2-core machine one sweep per configuration scatters by +-15 %, so the benchmark runs
 ``--rounds`` rounds (default 3), each a 1-worker and a 2-worker sweep in alternating order, and
 reports the per-round speed-ups and their median; the machine ceiling (2 vs 1 plain CPU-bound
-processes) is measured before and after.
+processes) is measured before and after, and just before each round (host load on a shared VM
+moves it between ~1.2x and 2.0x within minutes).
 
     python benchmarks/bench_sweep.py [--kw 8 --cw 5] [--rounds 3] [--json runs/bench_sweep.json]
+                                     [--system SSP]
 """
 
 from __future__ import annotations
@@ -37,9 +39,10 @@ from newt_cosim import sweep  # noqa: E402
 from newt_cosim.run import ensure_ssp  # noqa: E402
 
 
-def study(n_kw: int = 8, n_cw: int = 5):
+def study(n_kw: int = 8, n_cw: int = 5, system=None):
     return sweep.study_from_dict({
-        "study": {"name": "bench", "application": "newt", "system": str(ensure_ssp()),
+        "study": {"name": "bench", "application": "newt",
+                  "system": str(system or ensure_ssp()),
                   "scenario": "braking",
                   "kpis": ["dive_braking", "spring_share_braking", "stopping_distance"]},
         "simulation": {"step": 0.001},
@@ -125,35 +128,41 @@ def main(argv=None) -> int:
     ap.add_argument("--kw", type=int, default=8)
     ap.add_argument("--cw", type=int, default=5)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--system", default=None, help="SSP (default: build/ssp, built if missing)")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median reported)")
     args = ap.parse_args(argv)
-    st = study(args.kw, args.cw)
+    st = study(args.kw, args.cw, args.system)
     noop = dask_noop_overhead()
     ceiling0 = cpu_ceiling()
     rounds = []
     for i in range(max(1, args.rounds)):
         order = (1, 2) if i % 2 == 0 else (2, 1)
+        ceiling = cpu_ceiling(3)      # what the (shared) machine gives two processes right now
         got = {w: measure(w, st) for w in order}
-        rounds.append((got[1], got[2], got[1]["sweep_wall_s"] / got[2]["sweep_wall_s"]))
+        rounds.append((got[1], got[2], got[1]["sweep_wall_s"] / got[2]["sweep_wall_s"],
+                       ceiling))
     ceiling1 = cpu_ceiling()
     speedups = [r[2] for r in rounds]
     speedup = statistics.median(speedups)
     print(f"{'round':>5} {'workers':>7} {'runs':>5} {'start s':>8} {'sweep s':>8} {'runs/s':>7} "
           f"{'run s':>7} {'overhead/run ms':>16}")
-    for i, (one, two, _) in enumerate(rounds, 1):
+    for i, (one, two, _, _) in enumerate(rounds, 1):
         for r in (one, two):
             print(f"{i:5d} {r['workers']:7d} {r['runs']:5d} {r['cluster_start_s']:8.2f} "
                   f"{r['sweep_wall_s']:8.2f} {r['runs_per_s']:7.2f} {r['mean_run_s']:7.3f} "
                   f"{1e3 * r['overhead_per_run_s']:16.1f}")
     print(f"speed-up 2 vs 1 worker per round: {', '.join(f'{x:.2f}x' for x in speedups)}; "
           f"median {speedup:.2f}x (target >= 1.8x)")
+    print("machine ceiling just before each round: "
+          + ", ".join(f"{r[3]:.2f}x" for r in rounds))
     print(f"bare Dask task round trip {1e3 * noop:.2f} ms")
     print(f"machine ceiling (2 vs 1 CPU-bound processes, before/after): {ceiling0:.2f}x / "
           f"{ceiling1:.2f}x")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({"rounds": [{"one": a, "two": b, "speedup": x}
-                                                          for a, b, x in rounds],
+                                                          for a, b, x, _ in rounds],
+                                               "ceiling_per_round": [r[3] for r in rounds],
                                                "speedup_median": speedup, "noop_task_s": noop,
                                                "cpu_ceiling": [ceiling0, ceiling1]}, indent=2))
     return 0

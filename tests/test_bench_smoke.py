@@ -45,3 +45,26 @@ def test_quick_benchmark_runs_every_runner(bench_ssp, tmp_path, capsys):
     # FMPy as is: our String parameters are refused by name
     assert "String" in res["notes"]["fmpy_as_is"]["full parameter set"]
     assert set(res["targets"]) >= set(bench.OURS)
+
+
+def test_sweep_benchmark_runs_and_reports(bench_ssp, tmp_path, capsys, monkeypatch):
+    """benchmarks/bench_sweep.py on a 2-run sweep, one round: the table and the JSON come out
+    with consistent figures (no timing asserted)."""
+    import importlib
+    from pathlib import Path
+
+    # importable by name: its ceiling probe pickles a function into spawned processes
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    mod = importlib.import_module("bench_sweep")
+    out = tmp_path / "bs.json"
+    assert mod.main(["--kw", "2", "--cw", "1", "--rounds", "1", "--system", str(bench_ssp),
+                     "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "speed-up 2 vs 1 worker per round" in text and "machine ceiling" in text
+    res = json.loads(out.read_text())
+    (rnd,) = res["rounds"]
+    assert rnd["one"]["workers"] == 1 and rnd["two"]["workers"] == 2
+    for r in (rnd["one"], rnd["two"]):
+        assert r["runs"] == 2 and 0 < r["mean_run_s"] <= r["sweep_wall_s"] * r["workers"]
+    assert rnd["speedup"] == pytest.approx(rnd["one"]["sweep_wall_s"] / rnd["two"]["sweep_wall_s"])
+    assert len(res["ceiling_per_round"]) == 1 and res["ceiling_per_round"][0] > 0
