@@ -45,7 +45,7 @@ try:  # Python 3.11+
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["StudyError", "KPIUnavailable", "Axis", "Study", "RunPlan", "Application",
+__all__ = ["StudyError", "ClusterError", "KPIUnavailable", "Axis", "Study", "RunPlan", "Application",
            "GenericApplication", "load_study", "study_from_dict", "sample", "run_key",
            "run_tasks", "execute_run", "run_study", "StudyResult", "read_table", "write_table",
            "generic_kpi", "add_parser", "sweep_main", "APPLICATIONS"]
@@ -69,6 +69,10 @@ class StudyError(ValueError):
         where = f"{file}: " if file else ""
         where += f"[{key}] " if key else ""
         super().__init__(where + message)
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster cannot be reached or started; names the scheduler address."""
 
 
 class KPIUnavailable(Exception):
@@ -513,9 +517,23 @@ def warm_up(application: str) -> str:
     return f"{platform.node()}:{os.getpid()}"
 
 
+def _connect(scheduler: str, timeout: float):
+    from dask.distributed import Client
+
+    try:
+        return Client(scheduler, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise ClusterError(f"cannot connect to the Dask scheduler at {scheduler} within "
+                           f"{timeout:g} s ({exc}); is 'dask scheduler' running there and the "
+                           f"port reachable?") from None
+    except (ValueError, TypeError) as exc:
+        raise ClusterError(f"bad Dask scheduler address {scheduler!r} ({exc}); expected "
+                           f"tcp://host:port") from None
+
+
 def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
               max_workers: int | None = None, serial: bool = False, client=None,
-              progress: bool = True) -> dict:
+              progress: bool = True, connect_timeout: float = 30.0) -> dict:
     """Execute ``tasks`` with :func:`execute_run` and pass each row to ``on_result``.
 
     ``serial``: in this process, one after the other. Otherwise a Dask ``client`` (given), a
@@ -523,11 +541,18 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
     processes with one thread each. A worker that dies (e.g. a segfault in an FMU) gives a
     ``crashed`` row after Dask's retries. Returns timing info: ``cluster_start_s`` (cluster
     started or connected, workers warmed up by :func:`warm_up`), ``run_s``, ``workers``.
+
+    Raises
+    ------
+    ClusterError
+        The scheduler cannot be reached within ``connect_timeout`` s, its address is malformed,
+        it has no workers, or the LocalCluster cannot start. No run has started then.
     """
     info = {"cluster_start_s": 0.0, "run_s": 0.0, "workers": 1}
-    bar = _bar(len(tasks), progress)
+    bar = None
     try:
         if serial:
+            bar = _bar(len(tasks), progress)
             t = time.perf_counter()
             try:
                 for task in tasks:
@@ -543,14 +568,25 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
         own_cluster = cluster = None
         if client is None:
             if scheduler:
-                client = Client(scheduler)
+                client = _connect(scheduler, connect_timeout)
             else:
                 n = max_workers or os.cpu_count() or 1
-                own_cluster = cluster = _local_cluster(n)
+                try:
+                    own_cluster = cluster = _local_cluster(n)
+                except Exception as exc:  # noqa: BLE001 - spawn/port failures of all kinds
+                    raise ClusterError(f"cannot start a LocalCluster of {n} workers: "
+                                       f"{type(exc).__name__}: {exc}") from None
                 client = Client(cluster)
         own_client = own_cluster is not None or scheduler is not None
         try:
             remote = scheduler is not None
+            if remote and tasks and not client.scheduler_info().get("workers"):
+                try:    # a scheduler without workers would hold the tasks forever
+                    client.wait_for_workers(1, timeout=connect_timeout)
+                except (TimeoutError, OSError):
+                    raise ClusterError(f"the Dask scheduler at {scheduler} has no workers "
+                                       f"(waited {connect_timeout:g} s); start some with "
+                                       f"'dask worker {scheduler} --nthreads 1'") from None
             info["workers"] = len(client.scheduler_info().get("workers", {}))
             if tasks:   # best effort: an import error shows up in every run's row anyway
                 try:
@@ -558,6 +594,7 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
                 except Exception:  # noqa: BLE001
                     pass
             info["cluster_start_s"] = time.perf_counter() - t
+            bar = _bar(len(tasks), progress)     # after the cluster is there
             t = time.perf_counter()
             data = None
             if remote and tasks:   # workers may not see our files: ship the SSP once
@@ -744,7 +781,8 @@ def plan_runs(study: Study, out_dir=None, keep_runs: bool = False) -> list[dict]
 
 def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: int | None = None,
               keep_runs: bool = False, serial: bool = False, retry_failed: bool = False,
-              progress: bool = True, plots: bool = True, client=None) -> StudyResult:
+              progress: bool = True, plots: bool = True, client=None,
+              connect_timeout: float = 30.0) -> StudyResult:
     """Run (or resume) a study into ``out_dir``; see the module docstring for the layout."""
     out_dir = Path(out_dir)
     tasks = plan_runs(study, out_dir, keep_runs)
@@ -772,7 +810,8 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: 
             fh.flush()
 
         timing = run_tasks(todo, on_result, scheduler=scheduler, max_workers=max_workers,
-                           serial=serial, client=client, progress=progress) if todo else {}
+                           serial=serial, client=client, progress=progress,
+                           connect_timeout=connect_timeout) if todo else {}
     rows = []
     for t in tasks:
         r = _from_json_row(done[t["key"]], t["kpis"])
@@ -793,7 +832,8 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: 
 # ------------------------------------------------------------------------------------ CLI
 
 def sweep_main(args) -> int:
-    """``newt-cosim sweep SPEC --out DIR``: exit 0 all runs ok, 1 some failed, 2 bad spec."""
+    """``newt-cosim sweep SPEC --out DIR``: exit 0 all runs ok, 1 some failed, 2 bad spec,
+    3 the Dask cluster cannot be reached or started."""
     try:
         study = load_study(args.spec, args.default_application)
         if args.application:
@@ -802,10 +842,14 @@ def sweep_main(args) -> int:
         res = run_study(study, args.out, scheduler=args.scheduler, max_workers=args.max_workers,
                         keep_runs=args.keep_runs, serial=args.serial,
                         retry_failed=args.retry_failed, progress=not args.quiet,
-                        plots=not args.no_plots)
+                        plots=not args.no_plots, connect_timeout=args.connect_timeout)
     except (StudyError, ValueError) as exc:
         print(f"error[{type(exc).__name__}]: {exc}", file=sys.stderr)
         return 2
+    except ClusterError as exc:
+        print(f"error[ClusterError]: {exc} (finished runs are kept in {args.out}/runs.jsonl)",
+              file=sys.stderr)
+        return 3
     wall = time.perf_counter() - t
     if not args.quiet:
         print(f"{study.name}: {len(res.rows)} runs ({res.executed} run, {res.skipped} already "
@@ -827,6 +871,9 @@ def add_parser(subparsers, default_application: str = "newt") -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="study folder (resumable)")
     p.add_argument("--scheduler", default=None, metavar="tcp://host:port",
                    help="use an existing Dask cluster instead of a LocalCluster")
+    p.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
+                   help="with --scheduler: seconds to wait for the scheduler and its first "
+                        "worker (default 30)")
     p.add_argument("--max-workers", type=int, default=None, metavar="N",
                    help="LocalCluster worker processes (default: CPU count); with --scheduler: "
                         "at most N runs in flight")

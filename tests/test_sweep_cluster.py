@@ -1,0 +1,157 @@
+"""Sweeps on an existing Dask cluster (``newt-cosim sweep --scheduler tcp://host:port``).
+
+A real ``dask scheduler`` and ``dask worker`` are started as separate processes, as on another
+machine: the SSP must reach the worker as scattered bytes (not by the client's path), the runs
+must give the same KPIs as serial runs, and the worker's extraction cache must be removed at the
+end. Unreachable or worker-less schedulers give one clear error line and exit code 3.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from newt_cosim import ssp_pack, sweep
+
+PY = sys.executable
+
+
+@pytest.fixture(scope="module")
+def ssp(built_fmus, tmp_path_factory) -> Path:
+    return ssp_pack.pack_ssp(built_fmus, tmp_path_factory.mktemp("cluster") / "Newt.ssp")
+
+
+def _start(args, cwd):
+    return subprocess.Popen([PY, "-m", "dask", *args], cwd=cwd, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory):
+    """Address of a separate `dask scheduler` process with one single-threaded `dask worker`
+    (started in its own folder, as a remote machine would be)."""
+    from dask.distributed import Client
+
+    d = tmp_path_factory.mktemp("dask")
+    sched_file = d / "scheduler.json"
+    sched = _start(["scheduler", "--scheduler-file", str(sched_file), "--port", "0",
+                    "--no-dashboard"], d)
+    worker = None
+    try:
+        for _ in range(300):
+            if sched_file.exists() and sched_file.stat().st_size > 0:
+                break
+            assert sched.poll() is None, sched.stderr.read().decode()
+            time.sleep(0.1)
+        worker = _start(["worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
+                         "--nworkers", "1", "--no-dashboard"], d)
+        with Client(scheduler_file=str(sched_file), timeout=30) as c:
+            c.wait_for_workers(1, timeout=60)
+            address = c.scheduler.address
+        yield address
+    finally:
+        if worker is not None:
+            _stop(worker)
+        _stop(sched)
+
+
+def _spec(tmp_path, ssp) -> Path:
+    spec = tmp_path / "study.toml"
+    spec.write_text(f'''
+[study]
+name = "remote"
+application = "newt"
+system = "{ssp}"
+scenario = "braking"
+kpis = ["dive_braking", "max(QuarterCar.F_t)"]
+
+[simulation]
+step = 0.002
+stop_time = 20.5
+
+[parameters]
+"QuarterCar.c_w" = [1200.0, 1600.0, 2000.0]
+''')
+    return spec
+
+
+def test_remote_cluster_gets_the_ssp_by_value_and_matches_serial(ssp, scheduler, tmp_path):
+    from dask.distributed import Client
+
+    spec = _spec(tmp_path, ssp)
+    code = sweep.main(["sweep", str(spec), "--out", str(tmp_path / "remote"), "--scheduler",
+                       scheduler, "--max-workers", "1", "--quiet", "--no-plots"])
+    assert code == 0
+    remote = sweep.read_table(tmp_path / "remote")
+    serial = sweep.run_study(sweep.load_study(spec, "newt"), tmp_path / "serial", serial=True,
+                             progress=False, plots=False).rows
+    assert [r["status"] for r in remote] == ["ok"] * 3
+    ours = f"{os.uname().nodename}:{os.getpid()}"
+    assert all(r["worker"] and r["worker"] != ours for r in remote)
+    for a, b in zip(serial, remote):
+        assert a["key"] == b["key"]
+        for k in ("dive_braking", "max(QuarterCar.F_t)"):
+            assert a[k] == pytest.approx(b[k], rel=1e-12, abs=0.0), k   # CSV round trip
+            assert math.isfinite(b[k])
+    # more damping, less dive: the sweep's parameter really reached the remote runs
+    dives = [r["dive_braking"] for r in remote]
+    assert dives[0] > dives[1] > dives[2] > 0
+    with Client(scheduler, timeout=30) as c:
+        shipped = c.run(lambda: dict(sweep._SSP_CACHE))
+        caches = c.run(lambda: len(sweep._EXTRACTION))
+    (paths,) = shipped.values()
+    (path,) = paths.values()
+    assert Path(path).name.startswith("newt-sweep-") and Path(path) != Path(ssp)
+    assert list(caches.values()) == [0]                     # removed at the end of the study
+
+
+def test_unreachable_scheduler_is_one_clear_error(ssp, tmp_path, capsys):
+    spec = _spec(tmp_path, ssp)
+    code = sweep.main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--scheduler",
+                       "tcp://127.0.0.1:1", "--connect-timeout", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert err.count("\n") == 1 and "error[ClusterError]" in err
+    assert "tcp://127.0.0.1:1" in err and "Traceback" not in err
+    code = sweep.main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--scheduler",
+                       "no-port-here", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3 and "bad Dask scheduler address 'no-port-here'" in err
+
+
+def test_scheduler_without_workers_is_refused_not_waited_on_forever(ssp, tmp_path, capsys):
+    d = tmp_path / "lonely"
+    d.mkdir()
+    sched_file = d / "scheduler.json"
+    sched = _start(["scheduler", "--scheduler-file", str(sched_file), "--port", "0",
+                    "--no-dashboard"], d)
+    try:
+        import json
+
+        for _ in range(300):
+            if sched_file.exists() and sched_file.stat().st_size > 0:
+                break
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        code = sweep.main(["sweep", str(_spec(tmp_path, ssp)), "--out", str(tmp_path / "o"),
+                           "--scheduler", address, "--connect-timeout", "2", "--quiet"])
+    finally:
+        _stop(sched)
+    err = capsys.readouterr().err
+    assert code == 3 and "has no workers" in err and address in err
