@@ -64,6 +64,28 @@ def _whole_steps(start: float, stop: float, step: float) -> float:
     return start + n * step
 
 
+def _pre_column(name: str, base) -> tuple[str | None, str]:
+    """(unit, description) of an ``optimize-geometry`` output column ``pre.<name>``."""
+    from newt_physics import optimisation as _opt
+
+    if name in _opt.DV_NAMES:
+        meta = base.meta(name)
+        return meta.unit, f"re-optimised {meta.description} (sec. 5.5)"
+    fixed = {"objective": ("1", "optimisation objective: ADR range over the travel (eq. 5.53)"),
+             "ADR_min": ("1", "least ADR of the re-optimised geometry over the travel"),
+             "ADR_max": ("1", "largest ADR of the re-optimised geometry over the travel"),
+             "BR_front": ("1", "front brake ratio the ADR curve was optimised for"),
+             "success": (None, "the optimiser converged to a feasible geometry")}
+    if name in fixed:
+        return fixed[name]
+    if name.startswith("margin_"):
+        con = _opt.evaluate_design(_opt.Geometry.from_mapping(base)).constraints.get(name[7:])
+        if con is not None:
+            return con.unit, (f"margin of constraint {con.name} (eq. {con.equation}); >= 0 is "
+                              f"satisfied")
+    return None, ""
+
+
 class NewtApplication(Application):
     """Derived parameters, scenarios, the geometry pre-step and the Newt KPIs."""
 
@@ -175,6 +197,25 @@ class NewtApplication(Application):
 
     def kpi_unit(self, name: str) -> str | None:
         return _kpis.KPI_UNITS.get(name)
+
+    def column_info(self, name: str, variables: dict) -> tuple[str | None, str]:
+        """Units and descriptions of ``vehicle.*`` (the physics parameter table), ``pre`` and
+        ``pre.*`` (the optimisation's design variables and constraints) and the Newt KPIs (their
+        docstrings); the rest as the generic engine."""
+        base = study_params.base_physics(None)
+        if name.startswith(study_params.PHYSICS_PREFIX):
+            sym = name[len(study_params.PHYSICS_PREFIX):]
+            if sym in base:
+                meta = base.meta(sym)
+                return meta.unit, f"{meta.description} (physics parameter {sym})"
+        if name == "pre":
+            return None, f"pre-step before the co-simulation: {' | '.join(PRE_STEPS)}"
+        if name.startswith("pre."):
+            return _pre_column(name[4:], base)
+        fn = _kpis.kpi(name)
+        if fn is not None:
+            return _kpis.KPI_UNITS.get(name), " ".join((fn.__doc__ or "").split())
+        return super().column_info(name, variables)
 
 
 APPLICATION = NewtApplication()

@@ -34,8 +34,13 @@ def _grid(n):
 def plot_study(study, rows: list[dict], out_dir, units: dict | None = None) -> list[Path]:
     """Write the study's figures into ``out_dir``; returns their paths (none without KPIs).
 
-    ``units``: KPI name -> unit for the axis labels (from the study's application)."""
+    ``units``: column name (KPI or parameter) -> unit for the axis labels
+    (``sweep.describe_columns``)."""
     units = units or {}
+
+    def lab(name):
+        return f"{name} [{units[name]}]" if units.get(name) else name
+
     if not study.kpis or not rows:
         return []
     import matplotlib
@@ -71,13 +76,13 @@ def plot_study(study, rows: list[dict], out_dir, units: dict | None = None) -> l
             if bad:
                 ax.plot(bad, [ax.get_ylim()[0]] * len(bad), "rx", label="failed / n.a.")
                 ax.legend(fontsize=7)
-            ax.set_xlabel(a)
+            ax.set_xlabel(lab(a))
         elif kind == "lines":
             for s in vals[series]:
                 pts = sorted((r[x], r[k]) for r in rows if r[series] == s and _ok(r, k))
                 ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=f"{series} = {s}")
             ax.legend(fontsize=7)
-            ax.set_xlabel(x)
+            ax.set_xlabel(lab(x))
         elif kind == "heat":
             import numpy as np
 
@@ -94,8 +99,8 @@ def plot_study(study, rows: list[dict], out_dir, units: dict | None = None) -> l
                 ax.text(xi, yi, "failed" if z != z else f"{z:.3g}", ha="center", va="center",
                         fontsize=6, color="w" if z == z else "r")
             fig.colorbar(im, ax=ax)
-            ax.set_xlabel(a)
-            ax.set_ylabel(b)
+            ax.set_xlabel(lab(a))
+            ax.set_ylabel(lab(b))
         else:
             for a in axes:
                 if _numeric(vals[a]):
@@ -103,7 +108,7 @@ def plot_study(study, rows: list[dict], out_dir, units: dict | None = None) -> l
                     ax.plot([p[0] for p in pts], [p[1] for p in pts], ".", label=a)
             ax.legend(fontsize=7)
             ax.set_xlabel("parameter value")
-        label = f"{k} [{units[k]}]" if units.get(k) else k
+        label = lab(k)
         ax.set_title(label, fontsize=9)
         if kind != "heat":
             ax.set_ylabel(label, fontsize=8)

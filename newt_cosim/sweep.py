@@ -14,7 +14,8 @@ Output folder::
     DIR/study.json        the resolved spec and the run list (keys, parameters)
     DIR/runs.jsonl        journal, one JSON row per finished run (resume reads it)
     DIR/results.csv       one row per run: parameters, pre-step columns, KPIs, status, error,
-    DIR/results.parquet   notes, wall time, worker
+    DIR/results.parquet   notes, wall time, worker (fields: unit/description metadata)
+    DIR/columns.csv       unit and description of every column
     DIR/runs/KEY/         full run folders (--keep-runs)
     DIR/plots/*.png       KPI vs parameter (1-D), heat maps (2-D grids)
 
@@ -346,6 +347,25 @@ class Application:
         """SI unit of KPI ``name`` for tables and plot axes, or None if unknown."""
         return None
 
+    def column_info(self, name: str, variables: dict) -> tuple[str | None, str]:
+        """``(unit, description)`` of a results-table column: a varied or fixed parameter
+        ``Component.variable``, a KPI or a pre-step column. ``variables``: the system's
+        :func:`orchestrator.simulation.describe_variables` (empty if it could not be read).
+        The generic answer knows SSP variables and KPI expressions."""
+        var = variables.get(name)
+        if var is not None:
+            return var["unit"], var["description"]
+        m = _KPI_EXPR.match(name)
+        if m:
+            fn, target, t0, t1 = m.groups()
+            var = variables.get(target, {})
+            where = f" for {t0} s <= t <= {t1} s" if t0 is not None else " over the run"
+            desc = f"{_KPI_WORDS[fn]} of {target}{where}"
+            if var.get("description"):
+                desc += f" ({var['description']})"
+            return var.get("unit"), desc
+        return self.kpi_unit(name), ""
+
 
 GenericApplication = Application
 APPLICATION = Application()
@@ -368,6 +388,10 @@ def load_application(name: str) -> Application:
 
 _KPI_EXPR = re.compile(r"^\s*(max|min|ptp|mean|absmax|initial|final)\(\s*([^,()\s]+)\s*"
                        r"(?:,\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*)?\)\s*$")
+
+
+_KPI_WORDS = {"max": "maximum", "min": "minimum", "ptp": "max - min", "mean": "mean of the samples",
+              "absmax": "largest |value|", "initial": "first sample", "final": "last sample"}
 
 
 def generic_kpi(expr: str, res) -> float:
@@ -659,19 +683,61 @@ def _columns(study: Study, rows: list[dict]) -> list[str]:
     return head + pre + list(study.kpis) + tail
 
 
-def write_table(study: Study, rows: list[dict], out_dir) -> tuple[Path, Path]:
-    """Write ``results.csv`` and ``results.parquet`` (one row per run, spec order)."""
+#: the engine's own columns: (unit, description)
+ENGINE_COLUMNS = {
+    "run": (None, "run index, in the order of the study's sampling"),
+    "key": (None, "run key: 16 hex digits of the SHA-256 of everything that determines the run"),
+    "status": (None, "ok | failed (error recorded) | crashed (the worker process died)"),
+    "error": (None, "why the run failed"),
+    "notes": (None, "why a KPI is NaN (it does not apply to this run)"),
+    "wall_time_s": ("s", "wall time of the run (pre-step, co-simulation, KPIs) in its worker"),
+    "worker": (None, "host:pid of the process that ran it"),
+}
+
+
+def describe_columns(study: Study, cols: list[str], app: Application | None = None) -> dict:
+    """``{column: {"unit": str, "description": str}}`` for the results table ("" if unknown).
+
+    Parameters and KPI expressions get the unit and description of the SSP variable they name,
+    read once from the system's model descriptions; the application adds its own names."""
+    app = app or load_application(study.application)
+    try:
+        from orchestrator.simulation import check_system
+
+        variables = check_system(_resolve_system(study, app))["variables"]
+    except Exception:  # noqa: BLE001 - metadata must not fail a finished sweep
+        variables = {}
+    out = {}
+    for c in cols:
+        unit, desc = ENGINE_COLUMNS.get(c) or app.column_info(c, variables)
+        out[c] = {"unit": unit or "", "description": desc or ""}
+    return out
+
+
+def write_table(study: Study, rows: list[dict], out_dir,
+                columns: dict | None = None) -> tuple[Path, Path]:
+    """Write ``results.csv`` and ``results.parquet`` (one row per run, spec order) and
+    ``columns.csv`` (name, unit, description of every column; also the Parquet fields'
+    ``unit``/``description`` metadata). ``columns``: :func:`describe_columns` (computed if
+    None)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     out_dir = Path(out_dir)
     cols = _columns(study, rows)
+    info = columns if columns is not None else describe_columns(study, cols)
+    info = {c: info.get(c, {"unit": "", "description": ""}) for c in cols}
     csv_path, pq_path = out_dir / "results.csv", out_dir / "results.parquet"
     with open(csv_path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in rows:
             w.writerow([_csv_cell(r.get(c)) for c in cols])
+    with open(out_dir / "columns.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["column", "unit", "description"])
+        for c in cols:
+            w.writerow([c, info[c]["unit"], info[c]["description"]])
     data = {}
     for c in cols:
         vals = [r.get(c) for r in rows]
@@ -679,7 +745,11 @@ def write_table(study: Study, rows: list[dict], out_dir) -> tuple[Path, Path]:
                 v is None or isinstance(v, str) for v in vals):
             vals = [None if v is None else str(v) for v in vals]   # mixed column -> text
         data[c] = vals
-    pq.write_table(pa.table(data), pq_path)
+    table = pa.table(data)
+    schema = pa.schema([f.with_metadata({"unit": info[f.name]["unit"],
+                                         "description": info[f.name]["description"]})
+                        for f in table.schema])
+    pq.write_table(table.cast(schema), pq_path)
     return csv_path, pq_path
 
 
@@ -817,14 +887,14 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: 
         r = _from_json_row(done[t["key"]], t["kpis"])
         r["run"] = t["index"]
         rows.append(r)
-    csv_path, pq_path = write_table(study, rows, out_dir)
+    columns = describe_columns(study, _columns(study, rows))
+    csv_path, pq_path = write_table(study, rows, out_dir, columns)
     res = StudyResult(study, rows, len(todo), len(tasks) - len(todo), out_dir, csv_path, pq_path,
                       timing)
     if plots:
         from newt_cosim import study_plots
 
-        app = load_application(study.application)
-        units = {k: app.kpi_unit(k) for k in study.kpis}
+        units = {k: v["unit"] for k, v in columns.items() if v["unit"]}
         res.plots = study_plots.plot_study(study, rows, out_dir / "plots", units=units)
     return res
 

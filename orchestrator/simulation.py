@@ -337,8 +337,21 @@ def _progress(progress, n_steps):
     return bar, lambda n: bar.update(n - bar.n), every
 
 
+def describe_variables(system):
+    """``{'Component.variable': {type, causality, variability, unit, description}}`` of every
+    variable of every component, in model-description order (unit: the variable's or its
+    declared type's, None if it has none)."""
+    from .system import variable_unit
+    return {f"{c.name}.{v.name}": {"type": v.type, "causality": v.causality,
+                                   "variability": v.variability, "unit": variable_unit(v),
+                                   "description": v.description or ""}
+            for c in system.components for v in c.variables.values()}
+
+
 def check_system(ssp_path, parameter_set=None, overrides=None):
-    """Load and check a system without running it; returns a JSON-ready report."""
+    """Load and check a system without running it; returns a JSON-ready report (components,
+    connections, parameters, loops, Gauss-Seidel order, default experiment and ``variables``,
+    see :func:`describe_variables`)."""
     from .algorithms import algebraic_loops, gauss_seidel_order
     with open_ssp(ssp_path) as pkg:
         ssd, system = _open_system(pkg, parameter_set, overrides)
@@ -352,4 +365,5 @@ def check_system(ssp_path, parameter_set=None, overrides=None):
             "gauss_seidel_order": [system.components[i].name for i in order],
             "gauss_seidel_broken_connections": broken,
             "default_experiment": {"start": ssd.start_time, "stop": ssd.stop_time},
+            "variables": describe_variables(system),
         }

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from newt_physics import longitudinal, optimisation
+from newt_physics import kinematics, longitudinal, optimisation
 from newt_physics.parameters import parameter_set
 
 from newt_cosim import optimize_geometry, ssp_pack, study_params, sweep
@@ -235,6 +235,17 @@ def test_pre_step_geometry_and_keep_runs(ssp, tmp_path):
     assert man["parameters"]["FrontKinematics.L1"]["value"] == r["pre.L1"]
     assert man["parameters"]["FrontKinematics.h_g"]["value"] == 0.61
     assert man["parameters"]["RigidLongitudinal.h_g"]["value"] == 0.61
+    # the pre-step's columns are described, with the units of the optimisation's own tables
+    import csv
+    with open(tmp_path / "columns.csv", newline="") as fh:
+        cols = {c["column"]: c for c in csv.DictReader(fh)}
+    margins = [c for c in cols if c.startswith("pre.margin_")]
+    assert len(margins) == 5
+    for c in margins:
+        assert cols[c]["unit"] == optimisation.evaluate_design(
+            kinematics.Geometry.from_mapping(parameter_set("baseline"))).constraints[c[11:]].unit
+    assert {cols[f"pre.{k}"]["unit"] for k in ("L1", "L2", "L3", "L4", "y0s")} == {"m"}
+    assert cols["pre.phi"]["unit"] == "rad" and "eq. 5.53" in cols["pre.objective"]["description"]
 
 
 def test_plots_line_heat_and_series(tmp_path):
@@ -321,3 +332,37 @@ def test_local_cluster_workers_get_the_sweep_config_and_warm_up(client):
     assert len(set(pids.values())) == 2
     loaded = client.run(lambda: "newt_cosim.study_newt" in __import__("sys").modules)
     assert all(loaded.values())
+
+
+def test_results_table_carries_units_and_descriptions(ssp, tmp_path):
+    """columns.csv and the Parquet field metadata give every column a unit and a meaning,
+    taken from the physics table (vehicle.*), the FMUs' model descriptions (Component.variable
+    and KPI expressions) and the KPI definitions."""
+    import csv
+
+    import pyarrow.parquet as pq
+
+    s = _study(ssp, {"vehicle.h_g": [0.56], "QuarterCar.c_w": [1500.0]},
+               kpis=["dive_braking", "f_n", "max(QuarterCar.F_t)"])
+    sweep.run_study(s, tmp_path, serial=True, progress=False, plots=False)
+    with open(tmp_path / "results.csv", newline="") as fh:
+        header = next(csv.reader(fh))
+    with open(tmp_path / "columns.csv", newline="") as fh:
+        cols = {r["column"]: r for r in csv.DictReader(fh)}
+    assert list(cols) == header
+    base = parameter_set("baseline")
+    # the FMU's unit of c_w and the physics table's unit are kept separately: they must agree
+    assert cols["QuarterCar.c_w"]["unit"] == base.meta("c_w").unit == "N.s/m"
+    assert cols["vehicle.h_g"]["unit"] == base.meta("h_g").unit == "m"
+    assert base.meta("h_g").description in cols["vehicle.h_g"]["description"]
+    assert cols["dive_braking"]["unit"] == "m" and "dive" in cols["dive_braking"]["description"]
+    assert cols["f_n"]["unit"] == "Hz"
+    assert cols["max(QuarterCar.F_t)"]["unit"] == "N"
+    assert cols["max(QuarterCar.F_t)"]["description"].startswith("maximum of QuarterCar.F_t")
+    assert cols["wall_time_s"]["unit"] == "s"
+    assert all(cols[c]["description"] for c in header)            # nothing left undescribed
+    schema = pq.read_schema(tmp_path / "results.parquet")
+    for c in header:
+        md = schema.field(c).metadata
+        assert md[b"unit"].decode() == cols[c]["unit"], c
+        assert md[b"description"].decode() == cols[c]["description"], c
