@@ -155,3 +155,36 @@ def test_scheduler_without_workers_is_refused_not_waited_on_forever(ssp, tmp_pat
         _stop(sched)
     err = capsys.readouterr().err
     assert code == 3 and "has no workers" in err and address in err
+
+
+def test_a_run_that_kills_its_worker_is_recorded_as_crashed_and_the_sweep_goes_on(tmp_path):
+    """The worker process of one run dies (SIGKILL, as a segfaulting FMU would): that row is
+    'crashed' with Dask's reason, the other runs finish on the restarted workers, and a resume
+    retries only the crashed run."""
+    import dask
+    from dask.distributed import Client
+
+    sys.path.insert(0, str(Path(__file__).parent / "orch_fmus"))
+    from orch_testlib import build_fmus, oscillator_ssp
+
+    fmus = build_fmus(tmp_path / "fmus")
+    ssp = oscillator_ssp(tmp_path / "osc", fmus)
+    st = sweep.study_from_dict({
+        "study": {"name": "crash", "application": "sweep_crash_app", "system": str(ssp),
+                  "kpis": ["min(A.x)"]},
+        "simulation": {"stop_time": 1.0, "step": 0.01},
+        "parameters": {"A.k": [3.0, 13.0, 5.0]}})
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):   # no retries
+        cluster = sweep._local_cluster(2)
+    try:
+        with Client(cluster) as c:
+            res = sweep.run_study(st, tmp_path / "out", client=c, progress=False, plots=False)
+            assert [r["status"] for r in res.rows] == ["ok", "crashed", "ok"]
+            crashed = res.rows[1]
+            assert "KilledWorker" in crashed["error"] and math.isnan(crashed["min(A.x)"])
+            assert all(math.isfinite(r["min(A.x)"]) for r in (res.rows[0], res.rows[2]))
+            again = sweep.run_study(st, tmp_path / "out", client=c, progress=False, plots=False)
+            assert (again.executed, again.skipped) == (1, 2)
+            assert [r["status"] for r in again.rows] == ["ok", "crashed", "ok"]
+    finally:
+        cluster.close()
