@@ -1,6 +1,6 @@
 """Design studies: parameter sweeps of an SSP system on Dask (``newt-cosim sweep SPEC --out DIR``).
 
-The engine is generic (any SSP): it reads a TOML study spec, samples the varied parameters (list,
+The engine is generic (any SSP): it reads a TOML or YAML study spec, samples the varied parameters (list,
 range, full grid, zipped lists or a seeded Latin hypercube), keys every run by a hash of its
 inputs, runs the co-simulations on Dask worker processes (a ``LocalCluster`` with one thread per
 worker by default: pythonfmu FMUs share their process's interpreter; or an existing cluster,
@@ -178,7 +178,7 @@ def _axis(name, spec, file) -> Axis:
 
 
 def study_from_dict(d: dict, path=None, default_application: str = "generic") -> Study:
-    """Build a :class:`Study` from a parsed TOML document (``path``: for messages and relative
+    """Build a :class:`Study` from a parsed TOML or YAML document (``path``: for messages and relative
     ``system`` paths; ``default_application`` when ``[study] application`` is absent)."""
     file = path
     unknown = set(d) - _TOP_KEYS
@@ -236,12 +236,56 @@ def study_from_dict(d: dict, path=None, default_application: str = "generic") ->
     return s
 
 
+def _yaml_loader():
+    """A safe YAML loader that reads numbers and booleans as TOML (and YAML 1.2) do: ``20e3`` is
+    a float (PyYAML's YAML 1.1 makes it a string), only true/false are booleans (not yes/no/
+    on/off), and a key given twice is an error (PyYAML keeps the last silently)."""
+    import yaml
+
+    bool_tag, float_tag = "tag:yaml.org,2002:bool", "tag:yaml.org,2002:float"
+
+    class SpecLoader(yaml.SafeLoader):
+        yaml_implicit_resolvers = {
+            k: [(tag, rx) for tag, rx in v if tag not in (bool_tag, float_tag)]
+            for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} is given twice", key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep)
+
+    SpecLoader.add_implicit_resolver(bool_tag, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                                     list("tTfF"))
+    SpecLoader.add_implicit_resolver(float_tag, re.compile(
+        r"^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)"
+        r"|[-+]?(?:[0-9][0-9_]*)\.[0-9_]*|[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?"
+        r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"), list("-+0123456789."))
+    return yaml, SpecLoader
+
+
 def load_study(path, default_application: str = "generic") -> Study:
-    """Read and check a TOML study spec."""
+    """Read and check a study spec: TOML, or YAML for ``.yaml``/``.yml`` files (same tables and
+    keys, see docs/studies.md)."""
     path = Path(path)
     try:
-        with open(path, "rb") as fh:
-            d = tomllib.load(fh)
+        if path.suffix.lower() in (".yaml", ".yml"):
+            yaml, loader = _yaml_loader()
+            with open(path, "rb") as fh:
+                try:
+                    d = yaml.load(fh, Loader=loader)
+                except yaml.YAMLError as exc:
+                    raise StudyError(f"invalid YAML: {' '.join(str(exc).split())}", path) from None
+            if not isinstance(d, dict):
+                raise StudyError("a study spec is a mapping of tables (study, parameters, ...), "
+                                 f"not a {type(d).__name__}", path)
+        else:
+            with open(path, "rb") as fh:
+                d = tomllib.load(fh)
     except FileNotFoundError:
         raise StudyError("study spec not found", path) from None
     except tomllib.TOMLDecodeError as exc:
@@ -937,7 +981,7 @@ def add_parser(subparsers, default_application: str = "newt") -> None:
     p = subparsers.add_parser(
         "sweep", help="run a design study (parameter sweep) on Dask",
         description=__doc__.split("\n\n")[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("spec", help="study spec (TOML), see docs/studies.md")
+    p.add_argument("spec", help="study spec (TOML, or YAML for .yaml/.yml), see docs/studies.md")
     p.add_argument("--out", required=True, metavar="DIR", help="study folder (resumable)")
     p.add_argument("--scheduler", default=None, metavar="tcp://host:port",
                    help="use an existing Dask cluster instead of a LocalCluster")

@@ -366,3 +366,71 @@ def test_results_table_carries_units_and_descriptions(ssp, tmp_path):
         md = schema.field(c).metadata
         assert md[b"unit"].decode() == cols[c]["unit"], c
         assert md[b"description"].decode() == cols[c]["description"], c
+
+
+_TWIN_TOML = """
+[study]
+name = "twin"
+application = "newt"
+scenario = "braking"
+kpis = ["dive_braking", "max(QuarterCar.F_t)"]
+[simulation]
+step = 0.002
+[fixed]
+"QuarterCar.tyre_lift_off" = false
+[parameters]
+"QuarterCar.k_w" = { start = 20e3, stop = 30e3, num = 3 }
+"vehicle.h_g" = [0.51, 0.61]
+[sampling]
+method = "grid"
+"""
+
+_TWIN_YAML = """
+study:
+  name: twin
+  application: newt
+  scenario: braking
+  kpis: [dive_braking, "max(QuarterCar.F_t)"]
+simulation: {step: 0.002}
+fixed:
+  QuarterCar.tyre_lift_off: false
+parameters:
+  QuarterCar.k_w: {start: 20e3, stop: 30e3, num: 3}   # 20e3: a float, as in TOML
+  vehicle.h_g: [0.51, 0.61]
+sampling: {method: grid}
+"""
+
+
+def test_yaml_spec_is_the_same_study_as_its_toml_twin(ssp, tmp_path):
+    (tmp_path / "s.toml").write_text(_TWIN_TOML)
+    (tmp_path / "s.yaml").write_text(_TWIN_YAML)
+    a, b = (sweep.load_study(tmp_path / n, "newt") for n in ("s.toml", "s.yaml"))
+    for s in (a, b):
+        s.system = str(ssp)
+    da, db = a.as_dict(), b.as_dict()
+    da.pop("path", None), db.pop("path", None)
+    assert da == db
+    assert b.axes[0].values == (20000.0, 25000.0, 30000.0)
+    assert [t["key"] for t in sweep.plan_runs(a)] == [t["key"] for t in sweep.plan_runs(b)]
+    ex = sweep.load_study(ROOT / "examples" / "kw_cw_pothole.yaml", "newt")
+    ex.system = str(ssp)
+    NEWT.check(ex)
+    assert len(sweep.sample(ex)) == 12 and 25000.0 in ex.axes[0].values
+
+
+@pytest.mark.parametrize("text, words", [
+    ("study:\n  name: a\n  name: b\n", ["twice", "'name'", "line 3"]),
+    ("study: [a\n", ["invalid YAML", "line 2"]),
+    ("- study\n", ["mapping of tables", "list"]),
+    ("parameters:\n  QuarterCar.tyre_lift_off: [on, off]\n", None),
+])
+def test_yaml_gotchas_are_errors_or_read_literally(tmp_path, text, words):
+    p = tmp_path / "bad.yml"
+    p.write_text(text)
+    if words is None:      # YAML 1.1 would make these booleans; a spec reads them as text
+        assert sweep.load_study(p).axes[0].values == ("on", "off")
+        return
+    with pytest.raises(sweep.StudyError) as ei:
+        sweep.load_study(p)
+    msg = str(ei.value)
+    assert str(p) in msg and all(w in msg for w in words), msg
