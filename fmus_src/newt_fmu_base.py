@@ -92,6 +92,16 @@ def param(name, start, unit="", description="", min=None, max=None, type="Real")
     return Var(name, type, "parameter", unit if type == "Real" else "", start, description, min, max)
 
 
+def physics_param(name, table, note="", **kw) -> Var:
+    """A fixed parameter taken whole from the physics parameter tables
+    (``newt_physics.parameters``: a ``ParameterSet`` or a name -> ``Parameter`` mapping): start
+    value, unit and description with its thesis source, so the FMU cannot drift from them;
+    ``note`` adds what is specific to this FMU."""
+    p = table.meta(name) if hasattr(table, "meta") else table[name]
+    description = f"{p.description} ({p.source})" + (f"; {note}" if note else "")
+    return param(name, p.value, p.unit, description, **kw)
+
+
 def cparam(name, unit="", description="") -> Var:
     """A calculated parameter (computed from the parameters at initialisation)."""
     return Var(name, "Real", "calculatedParameter", unit, None, description)

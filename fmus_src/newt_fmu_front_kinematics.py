@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from newt_fmu_base import NewtFmuBase, inp, out, param
+from newt_fmu_base import NewtFmuBase, inp, out, param, physics_param
 from newt_physics import antidive as ad
 from newt_physics import kinematics as kin
 from newt_physics.errors import GeometryError, check_positive, check_range
@@ -30,18 +30,17 @@ class FrontKinematics(NewtFmuBase):
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 1.0
     VARIABLES = [
-        param("L1", _P["L1"], "m", "swing arm length |OA|", min=0.0),
-        param("L2", _P["L2"], "m", "torque arm length |AB|", min=0.0),
-        param("L3", _P["L3"], "m", "torque strut length |CB|", min=0.0),
-        param("L4", _P["L4"], "m", "chassis pivot points distance |OC|", min=0.0),
-        param("phi", _P["phi"], "rad", "chassis pivot points angle"),
-        param("y0s", _P["y0s"], "m", "ground to swing-arm pivot O at ride height", min=0.0),
-        param("yA", _P["yA"], "m", "wheel centre height above ground (rolling radius)", min=0.0),
-        param("b", _P["b"], "m", "wheelbase", min=0.0),
-        param("h_g", _P["h_g"], "m", "CoG height above ground at ride height", min=0.0),
-        param("BR_front", _P["BR_front"], "1", "front brake ratio in the ADR (eq. 5.28)", min=0.0, max=1.0),
-        param("travel", _P["travel"], "m", "half range of wheel travel checked for closure at "
-              "initialisation", min=0.0),
+        physics_param("L1", _P, min=0.0),
+        physics_param("L2", _P, min=0.0),
+        physics_param("L3", _P, min=0.0),
+        physics_param("L4", _P, min=0.0),
+        physics_param("phi", _P),
+        physics_param("y0s", _P, min=0.0),
+        physics_param("yA", _P, min=0.0),
+        physics_param("b", _P, min=0.0),
+        physics_param("h_g", _P, note="at ride height", min=0.0),
+        physics_param("BR_front", _P, note="used in the ADR (eq. 5.28)", min=0.0, max=1.0),
+        physics_param("travel", _P, note="checked for closure at initialisation", min=0.0),
         inp("wheel_travel", 0.0, "m", "wheel travel Delta y0, positive = extension (eq. 5.13)"),
         inp("F_f", 0.0, "N", "front longitudinal tyre force, positive forward"),
         inp("dN_f", 0.0, "N", "front normal load change from static, positive = more load"),

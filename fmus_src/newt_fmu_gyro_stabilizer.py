@@ -8,18 +8,13 @@ without touching the SSD. Unlike a Simulink fixed-step export it accepts any com
 
 from __future__ import annotations
 
-from newt_fmu_base import NewtFmuBase, cparam, inp, out, param
+from newt_fmu_base import NewtFmuBase, cparam, inp, out, param, physics_param
 from newt_physics import gyro
 from newt_physics.parameters import VEHICLE
 
 _V = VEHICLE
 _G = gyro.GYRO
 _FEED = ("z_v", "enable")
-
-
-def _pp(name, table, description=None, **kw):
-    p = table[name]
-    return param(name, p.value, p.unit, description or f"{p.description} ({p.source})", **kw)
 
 
 class GyroStabilizer(NewtFmuBase):
@@ -31,22 +26,22 @@ class GyroStabilizer(NewtFmuBase):
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 10.0
     VARIABLES = [
-        _pp("m", _V, min=0.0),
-        _pp("g", _V, min=0.0),
-        _pp("h_g", _V, min=0.0),
-        _pp("b", _V, min=0.0),
-        _pp("x_g", _V, min=0.0),
-        _pp("k_x", _G, min=0.0),
-        _pp("m_s", _G, min=0.0),
-        _pp("r_s", _G, min=0.0),
-        _pp("Omega_s", _G),
-        _pp("I_g", _G, min=0.0),
-        _pp("omega_srv", _G, min=0.0),
-        _pp("omega_n", _G, min=0.0),
-        _pp("zeta", _G, min=0.0),
-        _pp("a_c", _G, min=0.0),
-        _pp("phi_max", _G, min=0.0),
-        _pp("delta_max", _G, min=0.0),
+        physics_param("m", _V, min=0.0),
+        physics_param("g", _V, min=0.0),
+        physics_param("h_g", _V, min=0.0),
+        physics_param("b", _V, min=0.0),
+        physics_param("x_g", _V, min=0.0),
+        physics_param("k_x", _G, min=0.0),
+        physics_param("m_s", _G, min=0.0),
+        physics_param("r_s", _G, min=0.0),
+        physics_param("Omega_s", _G),
+        physics_param("I_g", _G, min=0.0),
+        physics_param("omega_srv", _G, min=0.0),
+        physics_param("omega_n", _G, min=0.0),
+        physics_param("zeta", _G, min=0.0),
+        physics_param("a_c", _G, min=0.0),
+        physics_param("phi_max", _G, min=0.0),
+        physics_param("delta_max", _G, min=0.0),
         param("phi0", 0.0, "rad", "initial roll angle (released from rest)"),
         param("M_pulse", 0.0, "N.m", "test gust: rectangular roll-moment pulse added to M_dist"),
         param("t_pulse", 1.0, "s", "test gust start time", min=0.0),

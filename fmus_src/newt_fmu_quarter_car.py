@@ -5,7 +5,7 @@ Maps FMI variables onto ``newt_physics.quarter_car``; no equation lives here.
 
 from __future__ import annotations
 
-from newt_fmu_base import NewtFmuBase, cparam, inp, out, param
+from newt_fmu_base import NewtFmuBase, cparam, inp, out, param, physics_param
 from newt_physics import quarter_car as qc
 from newt_physics.longitudinal import VehicleParams, static_loads
 from newt_physics.parameters import parameter_set
@@ -23,11 +23,11 @@ class QuarterCar(NewtFmuBase):
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 2.0
     VARIABLES = [
-        param("m_v", _P["m_v"], "kg", "sprung mass on the front wheel", min=0.0),
-        param("m_u", _P["m_u"], "kg", "unsprung mass (front wheel)", min=0.0),
-        param("k_w", _P["k_w"], "N/m", "wheel centre rate", min=0.0),
-        param("c_w", _P["c_w"], "N.s/m", "equivalent damping rate at the wheel centre", min=0.0),
-        param("k_t", _P["k_t"], "N/m", "tyre vertical stiffness", min=0.0),
+        physics_param("m_v", _P, min=0.0),
+        physics_param("m_u", _P, min=0.0),
+        physics_param("k_w", _P, min=0.0),
+        physics_param("c_w", _P, min=0.0),
+        physics_param("k_t", _P, min=0.0),
         param("N_t0", _N_T0, "N", "static tyre load (= RigidLongitudinal.N_f0)"),
         param("tyre_lift_off", False, description="unilateral tyre contact (false: linear thesis tyre)",
               type="Boolean"),

@@ -5,7 +5,7 @@ Maps FMI variables onto ``newt_physics.longitudinal``; no equation lives here.
 
 from __future__ import annotations
 
-from newt_fmu_base import NewtFmuBase, cparam, inp, out, param
+from newt_fmu_base import NewtFmuBase, cparam, inp, out, param, physics_param
 from newt_physics import longitudinal as lo
 from newt_physics.errors import check_finite, check_positive
 from newt_physics.parameters import parameter_set
@@ -22,19 +22,19 @@ class RigidLongitudinal(NewtFmuBase):
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 10.0
     VARIABLES = [
-        param("m", _P["m"], "kg", "vehicle mass with wheels (Table 5.1)", min=0.0),
-        param("g", _P["g"], "m/s2", "gravitational acceleration", min=0.0),
-        param("A", _P["A"], "m2", "frontal area", min=0.0),
-        param("C_D", _P["C_D"], "1", "drag coefficient", min=0.0),
-        param("C_L", _P["C_L"], "1", "lift coefficient"),
-        param("C_R", _P["C_R"], "1", "rolling resistance coefficient", min=0.0),
-        param("rho", _P["rho"], "kg/m3", "air density", min=0.0),
-        param("r_t", _P["r_t"], "m", "tyre rolling radius", min=0.0),
-        param("x_g", _P["x_g"], "m", "front contact patch to CoG, horizontal", min=0.0),
-        param("h_g", _P["h_g"], "m", "CoG height above ground", min=0.0),
-        param("b", _P["b"], "m", "wheelbase", min=0.0),
-        param("x_p", _P["x_p"], "m", "front contact patch to CoP, horizontal (= x_g)"),
-        param("h_p", _P["h_p"], "m", "CoP height above ground (= h_g)"),
+        physics_param("m", _P, min=0.0),
+        physics_param("g", _P, min=0.0),
+        physics_param("A", _P, min=0.0),
+        physics_param("C_D", _P, min=0.0),
+        physics_param("C_L", _P),
+        physics_param("C_R", _P, min=0.0),
+        physics_param("rho", _P, min=0.0),
+        physics_param("r_t", _P, min=0.0),
+        physics_param("x_g", _P, min=0.0),
+        physics_param("h_g", _P, min=0.0),
+        physics_param("b", _P, min=0.0),
+        physics_param("x_p", _P),
+        physics_param("h_p", _P),
         param("x0", 0.0, "m", "initial position"),
         param("v0", 0.0, "m/s", "initial speed (>= 0)", min=0.0),
         inp("T_f", 0.0, "N.m", "front wheel torque (positive tractive, negative braking)"),

@@ -92,6 +92,32 @@ def test_units_and_metadata(built_fmus, name):
     assert cs.canHandleVariableCommunicationStepSize and cs.needsExecutionTool
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_physics_parameters_come_whole_from_the_parameter_tables(built_fmus, name):
+    """Every FMU parameter named like a physics symbol has that symbol's baseline value, unit
+    and description (with its thesis source): the FMU cannot drift from newt_physics.parameters."""
+    from newt_physics import gyro
+    from newt_physics.parameters import parameter_set
+
+    tables = [{p.name: p for p in parameter_set("baseline").parameters()}, gyro.GYRO]
+    md = read_model_description(str(built_fmus[name]))
+    checked = 0
+    for v in md.modelVariables:
+        if v.causality != "parameter" or v.type != "Real":
+            continue
+        p = next((t[v.name] for t in tables if v.name in t), None)
+        if p is None:
+            continue
+        if name == "QuarterCar" and v.name == "N_t0":
+            continue
+        assert float(v.start) == p.value, v.name
+        assert v.unit == p.unit, v.name
+        assert v.description.startswith(f"{p.description} ({p.source})"), v.name
+        checked += 1
+    assert checked >= {"QuarterCar": 5, "RigidLongitudinal": 13, "FrontKinematics": 11,
+                       "GyroStabilizer": 16}.get(name, 0)
+
+
 def test_physical_bounds_in_model_description(built_fmus):
     md = read_model_description(str(built_fmus["QuarterCar"]))
     mins = {v.name: v.min for v in md.modelVariables}

@@ -121,7 +121,7 @@ QUARTER_CAR = {
     for p in [
         _p("m_v", 140.0, "kg", "sprung mass on the front wheel",
            "derived: Table 5.10 f_n = 2.043 Hz with RR(k_w, k_t)"),
-        _p("m_u", 20.0, "kg", "front unsprung mass (front wheel)", "Table 4.1"),
+        _p("m_u", 20.0, "kg", "unsprung mass (front wheel)", "Table 4.1"),
         _p("k_w", 25000.0, "N/m", "wheel centre rate", "Table 5.10", "kN/m"),
         _p("c_w", 1500.0, "N.s/m", "equivalent damping rate at the wheel centre", "Table 5.10"),
         _p("k_t", 300000.0, "N/m", "tyre vertical stiffness", "derived: Table 5.10 r_k = 12", "kN/m"),
