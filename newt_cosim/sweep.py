@@ -553,8 +553,8 @@ def execute_run(task: dict, system_data: bytes | None = None) -> dict:
 
 #: Dask settings for the LocalCluster's workers. A run is one long CPU-bound task in the
 #: worker's compute thread; every wake-up of the worker's other threads takes the GIL from it.
-#: With the dashboard off nobody reads the statistical profiler (a 10 ms stack sampler) or the
-#: 500 ms system monitor, and a 20 ms event-loop tick is far finer than needed for tasks of
+#: Nobody reads the statistical profiler (a 10 ms stack sampler) or the 500 ms system monitor
+#: during a sweep, and a 20 ms event-loop tick is far finer than needed for tasks of
 #: 0.1-10 s. Measured on the 2-core machine: runs 4-7 % faster in the worker
 #: (benchmarks/bench_sweep.py). Memory monitoring and heartbeats keep their defaults.
 WORKER_CONFIG = {
@@ -571,9 +571,11 @@ def _local_cluster(n_workers: int):
     import dask
     from dask.distributed import LocalCluster
 
+    # ":0": the scheduler's HTTP server (and dashboard, if bokeh is installed) on a free port;
+    # None would still bind 8787 and warn when two sweeps run on one machine
     with dask.config.set(WORKER_CONFIG):   # the nannies hand this config to their workers
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=logging.ERROR)
+                            dashboard_address=":0", silence_logs=logging.ERROR)
 
 
 def warm_up(application: str) -> str:
