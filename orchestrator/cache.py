@@ -12,10 +12,10 @@ Rules that keep a cached run identical to an uncached one:
   manifest), so a rebuilt FMU or SSP is extracted anew;
 * a folder is leased to one user at a time: two instances of one FMU in a run get two folders
   (and two copies of its shared library), exactly as without the cache;
-* a folder is given back only if its files are unchanged (size and mtime of every file as
-  extracted; an FMU may write into its own folder) and the user succeeded; otherwise it is
-  deleted (``release(..., reuse=False)``, e.g. after an FMU error, whose library may stay
-  loaded);
+* a folder is given back only if its files are unchanged and the user succeeded: size and
+  mtime of every file as extracted, ``__pycache__`` aside (an FMU may write into its own
+  folder). Otherwise it is deleted (``release(..., reuse=False)``, e.g. after an FMU error,
+  whose library may stay loaded);
 * the archive checks of :func:`~orchestrator.ssp.safe_extract` run at every extraction.
 
 The cache is not thread-safe (one per process or thread) and holds no loaded libraries: FMU
@@ -37,10 +37,13 @@ __all__ = ["ExtractionCache"]
 
 
 def _snapshot(folder):
-    """{relative path: (size, mtime_ns)} of every file below ``folder``."""
+    """{relative path: (size, mtime_ns)} of every file below ``folder``, except Python's
+    ``__pycache__`` folders: a pythonfmu FMU's first import writes them, and Python checks a .pyc
+    against its source before using it, so they cannot change what runs."""
     out = {}
     base = len(str(folder)) + 1
-    for dirpath, _dirs, files in os.walk(folder):
+    for dirpath, dirs, files in os.walk(folder):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
         for f in files:
             p = os.path.join(dirpath, f)
             st = os.lstat(p)

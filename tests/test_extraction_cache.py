@@ -95,6 +95,12 @@ def test_changed_folder_is_never_handed_out_again(tmp_path, fmus):
         assert not second.exists()
         with pytest.raises(OrchestratorError, match="not leased"):
             cache.release(second)
+        # bytecode Python writes on import (pythonfmu FMUs, no PYTHONDONTWRITEBYTECODE) is not
+        # a change: the folder is still reused
+        (third / "resources" / "__pycache__").mkdir()
+        (third / "resources" / "__pycache__" / "m.cpython-311.pyc").write_bytes(b"\0" * 16)
+        cache.release(third)
+        assert cache.acquire(ssp, sha) == third
         cache.release(third)
     with pytest.raises(OrchestratorError, match="closed"):
         cache.acquire(ssp, sha)
