@@ -1,8 +1,9 @@
 # Quarter-car tuning on the pothole, as a YAML study spec (same tables and keys as TOML).
 #
 # Thesis sec. 5.6 / Table 5.10: k_w = 25 kN/m and c_w = 1.5 kN.s/m give f_n = 2.04 Hz and
-# zeta = 0.40. Which pair keeps the body frequency near 1.5-2 Hz with the lowest peak tyre load
-# over the 50 mm pothole at 100 kph? A 4 x 3 grid, heat maps in plots/heatmap.png.
+# zeta = 0.40. Which pair keeps the body frequency near 1.5 Hz (1.4-1.9 Hz) with the least
+# wheel travel over the 50 mm pothole at 100 kph? A 4 x 3 grid, heat maps in
+# plots/heatmap.png, the answer in selection.json (and printed).
 #
 #   newt-cosim sweep examples/kw_cw_pothole.yaml --out runs/kw-cw-pothole
 
@@ -22,3 +23,7 @@ parameters:
 
 sampling:
   method: grid
+
+select:                             # the best run of the table, after the sweep
+  minimize: wheel_travel_range
+  where: ["f_n >= 1.4", "f_n <= 1.9"]

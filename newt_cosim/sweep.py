@@ -49,7 +49,8 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 __all__ = ["StudyError", "ClusterError", "KPIUnavailable", "Axis", "Study", "RunPlan", "Application",
            "GenericApplication", "load_study", "study_from_dict", "sample", "run_key",
            "run_tasks", "execute_run", "run_study", "StudyResult", "read_table", "write_table",
-           "generic_kpi", "add_parser", "sweep_main", "APPLICATIONS"]
+           "generic_kpi", "select_run", "format_selection", "add_parser", "sweep_main",
+           "APPLICATIONS"]
 
 #: short names of applications -> module exposing ``APPLICATION``
 APPLICATIONS = {"newt": "newt_cosim.study_newt", "generic": "newt_cosim.sweep"}
@@ -59,7 +60,7 @@ _SIM_KEYS = {"start_time", "stop_time", "step", "algorithm", "extrapolation", "r
              "init_tolerance", "init_max_iterations"}
 _STUDY_KEYS = {"name", "application", "system", "parameter_set", "scenario", "pre", "kpis",
                "description"}
-_TOP_KEYS = {"study", "simulation", "fixed", "parameters", "sampling", "pre_options"}
+_TOP_KEYS = {"study", "simulation", "fixed", "parameters", "sampling", "pre_options", "select"}
 
 
 class StudyError(ValueError):
@@ -118,6 +119,8 @@ class Study:
     kpis: list = dataclasses.field(default_factory=list)
     description: str = ""
     path: Path | None = None
+    select: dict = dataclasses.field(default_factory=dict)   # {"minimize"|"maximize": col,
+                                                              #  "where": [(col, op, number)]}
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -217,7 +220,8 @@ def study_from_dict(d: dict, path=None, default_application: str = "generic") ->
               pre_options=dict(d.get("pre_options", {})), simulation=dict(sim),
               fixed=dict(d.get("fixed", {})), axes=axes, sampling=method,
               samples=smp.get("samples"), seed=smp.get("seed"), kpis=list(kpis),
-              description=st.get("description", ""), path=None if path is None else Path(path))
+              description=st.get("description", ""), path=None if path is None else Path(path),
+              select=_parse_select(d.get("select"), file, kpis, axes))
     if method == "lhs":
         if not isinstance(s.samples, int) or s.samples < 1:
             raise StudyError(f"samples = {s.samples!r} must be an integer >= 1 for lhs", file,
@@ -234,6 +238,77 @@ def study_from_dict(d: dict, path=None, default_application: str = "generic") ->
             raise StudyError("zip needs equally long value lists: " + ", ".join(
                 f"{a.name}: {len(a.values)}" for a in axes), file, "parameters")
     return s
+
+
+_WHERE = re.compile(r"^\s*(\S+?)\s*(<=|>=|==|!=|<|>)\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*$")
+_OPS = {"<=": lambda a, b: a <= b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
+        ">": lambda a, b: a > b, "==": lambda a, b: a == b, "!=": lambda a, b: a != b}
+
+
+def _parse_select(sel, file, kpis, axes) -> dict:
+    """``[select]``: ``minimize`` or ``maximize`` = a KPI/parameter column, optional ``where`` =
+    ["column <op> number", ...] with <op> in <= >= < > == !=. Returns {} if absent."""
+    if sel is None:
+        return {}
+    if not isinstance(sel, dict) or set(sel) - {"minimize", "maximize", "where"}:
+        raise StudyError("keys are minimize or maximize, and where", file, "select")
+    goals = [k for k in ("minimize", "maximize") if k in sel]
+    if len(goals) != 1:
+        raise StudyError("give exactly one of minimize / maximize", file, "select")
+    known = set(kpis) | {a.name for a in axes}
+
+    def column(name, key):
+        if not isinstance(name, str) or not (name in known or name.startswith("pre.")):
+            raise StudyError(f"{name!r} is not a KPI or varied parameter of this study (known: "
+                             f"{', '.join(sorted(known))}, pre.*)", file, key)
+        return name
+
+    goal = goals[0]
+    out = {goal: column(sel[goal], f"select.{goal}"), "where": []}
+    where = sel.get("where", [])
+    if isinstance(where, str):
+        where = [where]
+    if not isinstance(where, list):
+        raise StudyError(f"where = {where!r} must be a list of 'column <op> number'", file,
+                         "select.where")
+    for w in where:
+        m = _WHERE.match(w) if isinstance(w, str) else None
+        if m is None:
+            raise StudyError(f"{w!r} is not 'column <op> number' (<op>: <= >= < > == !=)", file,
+                             "select.where")
+        out["where"].append((column(m.group(1), "select.where"), m.group(2), float(m.group(3))))
+    return out
+
+
+def select_run(study: Study, rows: list[dict]) -> dict:
+    """The best ok run under ``study.select``: least (or largest) objective among the runs whose
+    objective and constraint columns are finite numbers that meet every ``where``.
+
+    Returns ``{goal, objective, where, candidates, runs, best}``; ``best`` is None when no run
+    qualifies (then ``reason`` says why), else ``{run, key, value, parameters}``."""
+    sel = study.select
+    goal = "minimize" if "minimize" in sel else "maximize"
+    obj = sel[goal]
+
+    def num(r, c):
+        v = r.get(c)
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) \
+            and math.isfinite(v) else None
+
+    ok = [r for r in rows if r.get("status") == STATUS_OK and num(r, obj) is not None]
+    cand = [r for r in ok if all(num(r, c) is not None and _OPS[op](num(r, c), x)
+                                 for c, op, x in sel["where"])]
+    out = {"goal": goal, "objective": obj,
+           "where": [f"{c} {op} {x!r}" for c, op, x in sel["where"]],
+           "runs": len(rows), "candidates": len(cand), "best": None}
+    if not cand:
+        out["reason"] = (f"none of the {len(ok)} ok runs with a value of {obj} meets "
+                         + " and ".join(out["where"]) if ok else f"no ok run has a value of {obj}")
+        return out
+    best = (min if goal == "minimize" else max)(cand, key=lambda r: num(r, obj))
+    out["best"] = {"run": best["run"], "key": best["key"], "value": num(best, obj),
+                   "parameters": {a.name: best.get(a.name) for a in study.axes}}
+    return out
 
 
 def _yaml_loader():
@@ -323,6 +398,19 @@ def _sha256_file(path) -> str:
 
 def _canonical(obj) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def format_selection(sel: dict) -> str:
+    """One line for :func:`select_run`'s answer."""
+    cond = f" with {' and '.join(sel['where'])}" if sel["where"] else ""
+    head = f"{sel['goal']} {sel['objective']}{cond}: "
+    b = sel["best"]
+    if b is None:
+        return head + sel["reason"]
+    params = ", ".join(f"{k} = {v}" for k, v in b["parameters"].items())
+    unit = f" {sel['unit']}" if sel.get("unit") else ""
+    return (head + f"run {b['run']} ({params}), {sel['objective']} = {b['value']:.6g}{unit}; "
+            f"{sel['candidates']} of {sel['runs']} runs qualify")
 
 
 def run_inputs(study: Study, params: dict, system_sha256: str, pset_sha256: str | None) -> dict:
@@ -853,6 +941,7 @@ class StudyResult:
     parquet: Path
     timing: dict
     plots: list = dataclasses.field(default_factory=list)
+    selection: dict | None = None      # select_run() when the spec has [select]
 
     @property
     def failed(self) -> list:
@@ -937,6 +1026,10 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: 
     csv_path, pq_path = write_table(study, rows, out_dir, columns)
     res = StudyResult(study, rows, len(todo), len(tasks) - len(todo), out_dir, csv_path, pq_path,
                       timing)
+    if study.select:
+        res.selection = select_run(study, rows)
+        res.selection["unit"] = columns.get(res.selection["objective"], {}).get("unit", "")
+        (out_dir / "selection.json").write_text(json.dumps(res.selection, indent=2, default=str))
     if plots:
         from newt_cosim import study_plots
 
@@ -972,6 +1065,8 @@ def sweep_main(args) -> int:
               f"done), {len(res.failed)} not ok, {wall:.1f} s")
         for r in res.failed:
             print(f"  run {r['run']} {r['key']} {r['status']}: {r['error']}")
+        if res.selection is not None:
+            print(format_selection(res.selection))
         print(f"table: {res.csv} , {res.parquet}")
         for p in res.plots:
             print(f"plot: {p}")

@@ -434,3 +434,67 @@ def test_yaml_gotchas_are_errors_or_read_literally(tmp_path, text, words):
         sweep.load_study(p)
     msg = str(ei.value)
     assert str(p) in msg and all(w in msg for w in words), msg
+
+
+def _select_study(select, kpis=("f_n", "dive_braking")):
+    return sweep.study_from_dict({"study": {"kpis": list(kpis)},
+                                  "parameters": {"A.k": [1.0, 2.0, 3.0, 4.0]},
+                                  "select": select})
+
+
+def test_select_picks_the_best_qualifying_run_by_brute_force():
+    st = _select_study({"minimize": "dive_braking", "where": ["f_n >= 1.5", "f_n<2.0"]})
+    nan = float("nan")
+    rows = [  # (f_n, dive, status)
+        {"run": 0, "key": "a", "A.k": 1.0, "f_n": 1.4, "dive_braking": 0.001, "status": "ok"},
+        {"run": 1, "key": "b", "A.k": 2.0, "f_n": 1.6, "dive_braking": 0.004, "status": "ok"},
+        {"run": 2, "key": "c", "A.k": 3.0, "f_n": 1.9, "dive_braking": 0.003, "status": "ok"},
+        {"run": 3, "key": "d", "A.k": 4.0, "f_n": 1.7, "dive_braking": 0.002, "status": "failed"},
+        {"run": 4, "key": "e", "A.k": 5.0, "f_n": nan, "dive_braking": 0.0, "status": "ok"},
+        {"run": 5, "key": "f", "A.k": 6.0, "f_n": 2.0, "dive_braking": 0.0005, "status": "ok"},
+    ]
+    sel = sweep.select_run(st, rows)
+    # brute force: ok rows, finite values, 1.5 <= f_n < 2.0
+    ok = [r for r in rows if r["status"] == "ok" and 1.5 <= r["f_n"] < 2.0]
+    want = min(ok, key=lambda r: r["dive_braking"])
+    assert sel["best"]["run"] == want["run"] == 2 and sel["candidates"] == len(ok) == 2
+    assert sel["best"]["parameters"] == {"A.k": 3.0}
+    top = sweep.select_run(_select_study({"maximize": "dive_braking"}), rows)
+    assert top["best"]["run"] == 1                      # the failed run's value is ignored
+    none = sweep.select_run(_select_study({"minimize": "f_n", "where": "f_n > 9"}), rows)
+    assert none["best"] is None and "f_n > 9.0" in none["reason"]
+    assert "none of the 4 ok runs" in sweep.format_selection(none)
+
+
+@pytest.mark.parametrize("select, words", [
+    ({"minimize": "f_n", "maximize": "f_n"}, ["exactly one"]),
+    ({"minimize": "stopping_distance"}, ["'stopping_distance' is not a KPI"]),
+    ({"minimize": "f_n", "where": ["f_n ~ 2"]}, ["'f_n ~ 2' is not 'column <op> number'"]),
+    ({"minimize": "f_n", "where": ["zeta < 1"]}, ["'zeta' is not a KPI", "select.where"]),
+    ({"minimize": "f_n", "order": "x"}, ["minimize or maximize"]),
+])
+def test_bad_select_names_the_key(select, words):
+    with pytest.raises(sweep.StudyError) as ei:
+        _select_study(select)
+    assert all(w in str(ei.value) for w in words), str(ei.value)
+
+
+def test_select_answers_after_the_sweep_without_changing_run_keys(ssp, tmp_path, capsys):
+    spec = {"study": {"name": "sel", "application": "newt", "system": str(ssp),
+                      "scenario": "braking", "kpis": ["dive_braking", "f_n"]},
+            "simulation": {"step": 0.002, "stop_time": 20.5},
+            "parameters": {"vehicle.k_w": [20000.0, 25000.0, 30000.0]}}
+    plain = sweep.study_from_dict(spec)
+    st = sweep.study_from_dict({**spec, "select": {"minimize": "dive_braking",
+                                                   "where": ["f_n <= 2.1"]}})
+    assert [t["key"] for t in sweep.plan_runs(plain)] == [t["key"] for t in sweep.plan_runs(st)]
+    res = sweep.run_study(st, tmp_path, serial=True, progress=False, plots=False)
+    sel = json.loads((tmp_path / "selection.json").read_text())
+    table = sweep.read_table(tmp_path)
+    ok = [r for r in table if r["f_n"] <= 2.1]
+    assert len(ok) == 2                       # f_n rises with k_w: 1.84, 2.04 Hz qualify
+    want = min(ok, key=lambda r: r["dive_braking"])
+    assert sel["best"]["key"] == want["key"] and sel["unit"] == "m"
+    assert res.selection == sel
+    # the stiffer spring dives less, so the stiffest qualifying spring wins
+    assert sel["best"]["parameters"] == {"vehicle.k_w": 25000.0}
