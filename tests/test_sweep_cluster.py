@@ -28,8 +28,10 @@ def ssp(built_fmus, tmp_path_factory) -> Path:
 
 
 def _start(args, cwd):
+    # TMPDIR: the worker keeps the shipped SSP in its temp folder; keep it in the test's
+    env = {**os.environ, "TMPDIR": str(cwd)}
     return subprocess.Popen([PY, "-m", "dask", *args], cwd=cwd, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, start_new_session=True)
+                            stderr=subprocess.PIPE, start_new_session=True, env=env)
 
 
 def _stop(proc):
