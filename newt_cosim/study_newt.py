@@ -214,7 +214,7 @@ class NewtApplication(Application):
             return _pre_column(name[4:], base)
         fn = _kpis.kpi(name)
         if fn is not None:
-            return _kpis.KPI_UNITS.get(name), " ".join((fn.__doc__ or "").split())
+            return self.kpi_unit(name), " ".join((fn.__doc__ or "").split())
         return super().column_info(name, variables)
 
 

@@ -1,11 +1,11 @@
 """Design studies: parameter sweeps of an SSP system on Dask (``newt-cosim sweep SPEC --out DIR``).
 
-The engine is generic (any SSP): it reads a TOML or YAML study spec, samples the varied parameters (list,
-range, full grid, zipped lists or a seeded Latin hypercube), keys every run by a hash of its
-inputs, runs the co-simulations on Dask worker processes (a ``LocalCluster`` with one thread per
-worker by default: pythonfmu FMUs share their process's interpreter; or an existing cluster,
-``--scheduler tcp://host:port``), computes the KPIs in the worker and collects one table row per
-run. Everything application-specific (derived parameters, named scenarios, pre-steps, named
+The engine is generic (any SSP): it reads a TOML or YAML study spec, samples the varied
+parameters (list, range, full grid, zipped lists or a seeded Latin hypercube), keys every run by
+a hash of its inputs, runs the co-simulations on Dask worker processes (a ``LocalCluster``
+with one thread per worker by default: pythonfmu FMUs share their process's interpreter; or an
+existing cluster, ``--scheduler tcp://host:port``), computes the KPIs in the worker and
+collects one table row per run. Everything application-specific (derived parameters, named scenarios, pre-steps, named
 KPIs) comes from an *application* (:class:`Application`; the Newt one is
 :mod:`newt_cosim.study_newt`). Spec format, KPIs and examples: ``docs/studies.md``.
 
@@ -33,6 +33,7 @@ import importlib
 import itertools
 import json
 import math
+import operator
 import os
 import platform
 import re
@@ -46,7 +47,8 @@ try:  # Python 3.11+
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["StudyError", "ClusterError", "KPIUnavailable", "Axis", "Study", "RunPlan", "Application",
+__all__ = ["StudyError", "ClusterError", "KPIUnavailable", "Axis", "Study", "RunPlan",
+           "Application",
            "GenericApplication", "load_study", "study_from_dict", "sample", "run_key",
            "run_tasks", "execute_run", "run_study", "StudyResult", "read_table", "write_table",
            "generic_kpi", "select_run", "format_selection", "add_parser", "sweep_main",
@@ -181,8 +183,8 @@ def _axis(name, spec, file) -> Axis:
 
 
 def study_from_dict(d: dict, path=None, default_application: str = "generic") -> Study:
-    """Build a :class:`Study` from a parsed TOML or YAML document (``path``: for messages and relative
-    ``system`` paths; ``default_application`` when ``[study] application`` is absent)."""
+    """Build a :class:`Study` from a parsed TOML or YAML document (``path``: for messages and
+    relative ``system`` paths; ``default_application`` when ``[study] application`` is absent)."""
     file = path
     unknown = set(d) - _TOP_KEYS
     if unknown:
@@ -240,9 +242,10 @@ def study_from_dict(d: dict, path=None, default_application: str = "generic") ->
     return s
 
 
-_WHERE = re.compile(r"^\s*(\S+?)\s*(<=|>=|==|!=|<|>)\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*$")
-_OPS = {"<=": lambda a, b: a <= b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
-        ">": lambda a, b: a > b, "==": lambda a, b: a == b, "!=": lambda a, b: a != b}
+_WHERE = re.compile(r"^\s*(\S+?)\s*(<=|>=|==|!=|<|>)\s*"
+                    r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*$")
+_OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt,
+        "==": operator.eq, "!=": operator.ne}
 
 
 def _parse_select(sel, file, kpis, axes) -> dict:
@@ -334,8 +337,8 @@ def _yaml_loader():
                 seen.add(key)
             return super().construct_mapping(node, deep)
 
-    SpecLoader.add_implicit_resolver(bool_tag, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
-                                     list("tTfF"))
+    SpecLoader.add_implicit_resolver(
+        bool_tag, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
     SpecLoader.add_implicit_resolver(float_tag, re.compile(
         r"^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)"
         r"|[-+]?(?:[0-9][0-9_]*)\.[0-9_]*|[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?"

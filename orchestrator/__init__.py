@@ -19,7 +19,7 @@ from .simulation import SimulationResult, check_system, simulate  # noqa: E402
 from .ssp import open_ssp, read_ssd, validate_ssd  # noqa: E402
 from .ssv import read_ssv, write_ssv  # noqa: E402
 
-__all__ = ["simulate", "check_system", "SimulationResult", "ExtractionCache", "validate_ssd", "open_ssp", "read_ssd",
-           "read_ssv", "write_ssv", "OrchestratorError", "SSPError", "UnsafeArchiveError",
-           "ConnectionError_", "ParameterError", "FMUError", "SimulationError",
+__all__ = ["simulate", "check_system", "SimulationResult", "ExtractionCache", "validate_ssd",
+           "open_ssp", "read_ssd", "read_ssv", "write_ssv", "OrchestratorError", "SSPError",
+           "UnsafeArchiveError", "ConnectionError_", "ParameterError", "FMUError", "SimulationError",
            "SimulationInterrupted", "InitialisationError", "OutputError"]

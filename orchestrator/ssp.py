@@ -286,8 +286,9 @@ class SSPPackage:
 
     Archives are extracted into a private temporary folder (mode 0700, from
     :func:`tempfile.mkdtemp`), removed by :meth:`close`, or leased from an
-    :class:`~orchestrator.cache.ExtractionCache` and given back by :meth:`close`. Errors leaving the ``with`` block
-    name files as ``archive.ssp!member`` (:meth:`relocate`), not by the deleted temporary path.
+    :class:`~orchestrator.cache.ExtractionCache` and given back by :meth:`close`. Errors
+    leaving the ``with`` block name files as ``archive.ssp!member`` (:meth:`relocate`), not by
+    the temporary path.
     """
 
     def __init__(self, path, cache=None, **limits):
