@@ -60,10 +60,10 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 __all__ = ["Var", "param", "cparam", "inp", "out", "NewtFmuBase", "UNITS", "model_description",
-           "fmu_guid", "POSITIVE"]
+           "fmu_guid", "nominal_of", "POSITIVE"]
 
 # SI unit definitions (BaseUnit exponents), shared with the SSD generator
-from newt_physics.units import UNITS  # noqa: E402
+from newt_physics.units import NOMINALS, UNITS  # noqa: E402
 
 # display units a tool may offer (name, factor, offset): value_display = factor * value_SI
 _DISPLAY_UNITS = {
@@ -103,6 +103,7 @@ class Var(NamedTuple):
     description : one line, what it is (thesis symbol/equation)
     min, max : physical bounds written to the model description (checked again at runtime)
     depends : names of the inputs an output depends on *directly* within a step
+    nominal : FMI ``nominal`` of a Real input or output (default: :data:`NOMINALS` of its unit)
     """
 
     name: str
@@ -114,6 +115,7 @@ class Var(NamedTuple):
     min: Optional[float] = None
     max: Optional[float] = None
     depends: tuple = ()
+    nominal: Optional[float] = None
 
 
 def param(name, start, unit="", description="", min=None, max=None, type="Real") -> Var:
@@ -137,15 +139,16 @@ def cparam(name, unit="", description="") -> Var:
     return Var(name, "Real", "calculatedParameter", unit, None, description)
 
 
-def inp(name, start, unit="", description="", type="Real") -> Var:
+def inp(name, start, unit="", description="", type="Real", nominal=None) -> Var:
     """A continuous (Real) or discrete input."""
-    return Var(name, type, "input", unit if type == "Real" else "", start, description)
+    return Var(name, type, "input", unit if type == "Real" else "", start, description,
+               nominal=nominal)
 
 
-def out(name, unit="", description="", depends=(), type="Real") -> Var:
+def out(name, unit="", description="", depends=(), type="Real", nominal=None) -> Var:
     """An output; ``depends`` lists the inputs it depends on directly (feedthrough)."""
     return Var(name, type, "output", unit if type == "Real" else "", None, description,
-               depends=tuple(depends))
+               depends=tuple(depends), nominal=nominal)
 
 
 # the exit guard (docs/native_hosts.md section 1); a marker module in sys.modules, not a module
@@ -791,6 +794,14 @@ so does fmi2Reset.</li>
 """
 
 
+def nominal_of(v: Var) -> Optional[float]:
+    """The declared FMI ``nominal`` of a Real input or output (its own, else its unit's), or
+    None (parameters, other types, units without a typical scale)."""
+    if v.type != "Real" or v.causality not in ("input", "output"):
+        return None
+    return v.nominal if v.nominal is not None else NOMINALS.get(v.unit)
+
+
 def fmu_guid(model: str, build_id: str, flavour: str = "") -> str:
     """GUID of a build: a name-based UUID of the model, the build id and the flavour
     (``""`` = PythonFMU, ``"native"`` = the C twin), so a rebuild of unchanged sources keeps it."""
@@ -873,6 +884,9 @@ def model_description(cls, *, guid: str, generation_tool: str, needs_execution_t
             tattr["min"] = _fmt(v.min, v.type)
         if v.max is not None:
             tattr["max"] = _fmt(v.max, v.type)
+        nominal = nominal_of(v)
+        if nominal is not None:
+            tattr["nominal"] = repr(float(nominal))
         if v.causality in ("parameter", "input"):
             tattr["start"] = _fmt(v.start, v.type)
         SubElement(sv, v.type, tattr)

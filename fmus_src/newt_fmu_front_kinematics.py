@@ -16,6 +16,7 @@ from newt_physics.parameters import parameter_set
 
 _P = parameter_set("baseline")
 _WT = ("wheel_travel",)
+_LINK = 0.3  # FMI nominal of the linkage points: the link lengths are 0.2-0.4 m (Table 5.8)
 _WT_F = ("wheel_travel", "F_f")
 _ALL = ("wheel_travel", "F_f", "dN_f")
 _CLOSURE_SAMPLES = 501  # appendix IV resolution for the initialisation closure check
@@ -44,17 +45,26 @@ class FrontKinematics(NewtFmuBase):
         inp("wheel_travel", 0.0, "m", "wheel travel Delta y0, positive = extension (eq. 5.13)"),
         inp("F_f", 0.0, "N", "front longitudinal tyre force, positive forward"),
         inp("dN_f", 0.0, "N", "front normal load change from static, positive = more load"),
-        out("Ax", "m", "wheel centre A, local x (eq. 5.21)", depends=_WT),
-        out("Ay", "m", "wheel centre A, local y (eq. 5.24)", depends=_WT),
-        out("Bx", "m", "torque arm/strut joint B, local x (eq. 5.23)", depends=_WT),
-        out("By", "m", "torque arm/strut joint B, local y (eq. 5.26)", depends=_WT),
-        out("Cx", "m", "chassis strut pivot C, local x (eq. 5.22)"),
-        out("Cy", "m", "chassis strut pivot C, local y (eq. 5.25)"),
-        out("theta1", "rad", "swing arm angle from the downward vertical (eq. 5.14)", depends=_WT),
-        out("theta3", "rad", "torque strut angle (eq. 5.16)", depends=_WT),
-        out("gamma", "rad", "torque arm (steering axis) angle (eq. 5.27)", depends=_WT),
-        out("IC_x", "m", "instant centre behind the contact patch (Fig. 5.5)", depends=_WT),
-        out("IC_y", "m", "instant centre above the wheel centre (Fig. 5.5)", depends=_WT),
+        out("Ax", "m", "wheel centre A, local x (eq. 5.21)", depends=_WT,
+            nominal=_LINK),
+        out("Ay", "m", "wheel centre A, local y (eq. 5.24)", depends=_WT,
+            nominal=_LINK),
+        out("Bx", "m", "torque arm/strut joint B, local x (eq. 5.23)", depends=_WT,
+            nominal=_LINK),
+        out("By", "m", "torque arm/strut joint B, local y (eq. 5.26)", depends=_WT,
+            nominal=_LINK),
+        out("Cx", "m", "chassis strut pivot C, local x (eq. 5.22)", nominal=_LINK),
+        out("Cy", "m", "chassis strut pivot C, local y (eq. 5.25)", nominal=_LINK),
+        out("theta1", "rad", "swing arm angle from the downward vertical (eq. 5.14)",
+            depends=_WT, nominal=1.0),
+        out("theta3", "rad", "torque strut angle (eq. 5.16)",
+            depends=_WT, nominal=1.0),
+        out("gamma", "rad", "torque arm (steering axis) angle (eq. 5.27)",
+            depends=_WT, nominal=1.0),
+        out("IC_x", "m", "instant centre behind the contact patch (Fig. 5.5)", depends=_WT,
+            nominal=1.0),
+        out("IC_y", "m", "instant centre above the wheel centre (Fig. 5.5)", depends=_WT,
+            nominal=1.0),
         out("xi_F", "rad", "anti-dive angle (eq. 5.29)", depends=_WT),
         out("ADR", "1", "anti-dive ratio BR_front tan(xi_F) b / (h_g + wheel_travel) (eq. 5.28)",
             depends=_WT),

@@ -57,11 +57,11 @@ class HalfVehicleBody(NewtFmuBase):
         inp("F_link_f", 0.0, "N", "front linkage jacking force F_f tan(xi_F), up on the wheel, "
             "down on the body (FrontKinematics.F_u)"),
         out("y_s", "m", "sprung CoG height change from static equilibrium, up"),
-        out("theta", "rad", "pitch angle, positive nose up"),
+        out("theta", "rad", "pitch angle, positive nose up", nominal=0.01),
         out("y_uf", "m", "front wheel centre displacement, up"),
         out("y_ur", "m", "rear wheel centre displacement, up"),
         out("z_s", "m/s", "sprung CoG vertical velocity, up"),
-        out("omega", "rad/s", "pitch rate, positive nose up"),
+        out("omega", "rad/s", "pitch rate, positive nose up", nominal=0.1),
         out("z_uf", "m/s", "front wheel centre velocity, up"),
         out("z_ur", "m/s", "rear wheel centre velocity, up"),
         out("y_vf", "m", "body displacement at the front axle y_s + l_f theta, up"),

@@ -12,6 +12,8 @@ from newt_physics.parameters import parameter_set
 
 _P = parameter_set("baseline")
 _TQ = ("T_f", "T_r", "psi")
+# FMI nominal of the position: the thesis manoeuvre covers some 500 m (speed: 100 kph)
+_X_NOMINAL = 100.0
 
 
 class RigidLongitudinal(NewtFmuBase):
@@ -40,8 +42,8 @@ class RigidLongitudinal(NewtFmuBase):
         inp("T_f", 0.0, "N.m", "front wheel torque (positive tractive, negative braking)"),
         inp("T_r", 0.0, "N.m", "rear wheel torque (positive tractive, negative braking)"),
         inp("psi", 0.0, "rad", "road incline (positive uphill)"),
-        out("x", "m", "position, forward"),
-        out("v", "m/s", "speed (>= 0)"),
+        out("x", "m", "position, forward", nominal=_X_NOMINAL),
+        out("v", "m/s", "speed (>= 0)", nominal=27.8),
         out("a", "m/s2", "acceleration (eq. 5.10 solved for x'')", depends=_TQ),
         out("N_f", "N", "front normal load (eq. 5.8)", depends=_TQ),
         out("N_r", "N", "rear normal load (eq. 5.6)", depends=_TQ),

@@ -37,7 +37,8 @@ class RoadProfile(NewtFmuBase):
               "resources", type="String"),
         param("envelope_radius", 0.0, "m", "rigid wheel envelope radius (0 = point contact)",
               min=0.0),
-        inp("x", 0.0, "m", "longitudinal position of the tyre contact point"),
+        inp("x", 0.0, "m", "longitudinal position of the tyre contact point",
+            nominal=100.0),  # as RigidLongitudinal.x
         out("y_g", "m", "ground height, positive up (eq. 5.66)", depends=("x",)),
         out("slope", "1", "road slope dy_g/dx", depends=("x",)),
     ]

@@ -6,7 +6,7 @@ One table for the FMUs' ``UnitDefinitions`` and the SSD's ``ssc:Units`` (FMI 2.0
 
 from __future__ import annotations
 
-__all__ = ["UNITS"]
+__all__ = ["UNITS", "NOMINALS"]
 
 UNITS: dict[str, dict[str, int]] = {
     "1": {},
@@ -28,4 +28,19 @@ UNITS: dict[str, dict[str, int]] = {
     "W": {"kg": 1, "m": 2, "s": -3},
     "rad": {"rad": 1},
     "rad/s": {"rad": 1, "s": -1},
+}
+
+#: FMI ``nominal`` of a Real input or output by unit: the order of magnitude of the quantity at
+#: Newt's front corner in the thesis manoeuvre, for a tool's absolute tolerances (FMI 2.0: "if
+#: not defined ... nominal = 1 is assumed", 1 N or 1 N.m being far below these signals' scale).
+#: A variable of another scale declares its own (``nominal=`` in its FMU declaration).
+NOMINALS: dict[str, float] = {
+    "N": 1000.0,      # wheel loads 1355 / 1750 N (Table 7.1), load transfer some 100 N
+    "N.m": 300.0,     # wheel torques 249 / 373 N.m in acceleration, -509 N.m braking (Table 5.6)
+    "m": 0.05,        # wheel travel +-50 mm (sec. 3.1), pothole depth 50 mm (sec. 6.2)
+    "m/s": 1.0,       # vertical velocities of the sprung and unsprung masses
+    "m/s2": 10.0,     # vertical accelerations, of the order of g
+    "rad": 0.1,       # angles of the linkage and pitch: a few degrees
+    "rad/s": 1.0,
+    "W": 10000.0,     # wheel power at 100 kph
 }
