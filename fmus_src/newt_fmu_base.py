@@ -274,6 +274,10 @@ class NewtFmuBase(Fmi2Slave):
         # PythonFMU passed as a negative int (>= 2**31) is a KeyError, never a wrapped index
         n = len(cls.VARIABLES)
         self._names_all = tuple(names)
+        # one C call for every value: fmi2GetFMUstate runs once per macro step under a master
+        # that can roll back (orchestrator --tolerance), a list of getattr costs 3x as much
+        getter = operator.attrgetter(*names)
+        self._get_all = getter if len(names) > 1 else (lambda obj: (getter(obj),))
 
         def table(ok):
             return {t: {i: v.name for i, v in enumerate(cls.VARIABLES) if v.type == t and ok(v)}
@@ -632,8 +636,7 @@ class NewtFmuBase(Fmi2Slave):
     # can observe: the variables, state, time, stopTime, the latched error and the physics state.
     def _get_fmu_state(self):
         try:
-            return {"model": type(self).__name__, "vars": [getattr(self, n)
-                                                           for n in self._names_all],
+            return {"model": type(self).__name__, "vars": list(self._get_all(self)),
                     "mode": self._mode, "t": self._t, "stop": self._stop, "dirty": self._dirty,
                     "error": self._error, "internal": self._get_internal()}
         except Exception as exc:  # never raise into pythonfmu (see exit_initialization_mode)
