@@ -43,4 +43,5 @@ NOMINALS: dict[str, float] = {
     "rad": 0.1,       # angles of the linkage and pitch: a few degrees
     "rad/s": 1.0,
     "W": 10000.0,     # wheel power at 100 kph
+    "1": 1.0,         # ratios (ADR, adhesion utilisation, slope)
 }
