@@ -50,6 +50,7 @@ class AdaptiveSettings:
     max_iterations: int = 50
     acceleration: str = "anderson"
     power_bonds: tuple = ()
+    trace: bool = False              # keep the held inputs and defects of every step
 
 
 def _positive(name, value, allow_none=True):
@@ -215,3 +216,31 @@ class StepHistory:
             for t, H, e, a, lim, it, note in self.rows:
                 f.write(f"{t!r},{H!r},{e!r},{int(a)},{lim},{it},{note}\n")
         return path
+
+
+def format_report(report) -> str:
+    """The manifest's ``adaptive`` section as a text table: per connection its largest
+    estimated error (x the tolerance) and when, the steps it limited and rejected, and its
+    defect integral (the input's unit x s); then the power bonds' energy residuals."""
+    conns = report.get("connections") or {}
+    tol = report.get("tolerance")
+    head = (f"tolerance {tol:g}" if tol is not None else f"fixed step {report['min_step']:g} s")
+    L = [f"Coupling error per connection ({head}, {report.get('coupling', 'explicit')} coupling; "
+         f"{report.get('steps_accepted', 0)} steps accepted, "
+         f"{report.get('steps_rejected', 0)} rejected)",
+         f"  {'connection':<56} {'max error':>9} {'at t s':>8} {'limited':>7} {'rejected':>8} "
+         f"{'defect integral':>15}"]
+    for name, c in sorted(conns.items(), key=lambda kv: -kv[1]["max_error"]):
+        L.append(f"  {name:<56} {c['max_error']:9.3g} {c['max_error_time']:8.3f} "
+                 f"{c['limiting_steps']:7d} {c['rejections']:8d} {c['defect_integral']:15.4g}")
+    L.append("  max error: the largest estimated local coupling error of the input, in units of "
+             "its tolerance (<= 1: within it); limited: steps whose size it set; defect integral: "
+             "the integral over time of its estimated defect (the input's unit x s)")
+    bonds = report.get("power_bonds") or {}
+    if bonds:
+        L.append(f"  {'power bond':<56} {'energy residual J':>17} {'|residual| J':>12} "
+                 f"{'transferred J':>13}")
+        for name, b in bonds.items():
+            L.append(f"  {name:<56} {b['energy_residual_J']:17.4g} "
+                     f"{b['abs_energy_residual_J']:12.4g} {b['energy_transferred_J']:13.4g}")
+    return "\n".join(L)

@@ -26,8 +26,8 @@ LADDER = 2
 
 class _Slot:
     __slots__ = ("inst", "index", "name", "y_vr", "y_n", "y_buf", "lo", "hi", "src", "gain",
-                 "offset", "fresh", "u_vr", "u_buf", "nsub", "rate", "zvars", "zlinks",
-                 "sources")
+                 "offset", "fresh", "fresh_at", "any_fresh", "u_vr", "u_buf", "nsub", "rate",
+                 "zvars", "zlinks", "sources")
 
 
 class AdaptiveMaster:
@@ -75,6 +75,9 @@ class AdaptiveMaster:
         self.declared = np.array([f if f is not None else 1.0 for f in fl])
         self.declared_from = ["declared" if f is not None else "default nominal 1" for f in fl]
         self.peak = np.zeros(self.nu)
+        self.floor = self.declared.copy()        # max(declared scale, running peak)
+        self.tol = adaptive.tolerance or 1.0
+        self._wcache, self._d = {}, np.zeros(self.nu)
         self.slots, lo = [], 0
         for ci, comp in enumerate(comps):
             s = _Slot()
@@ -89,6 +92,8 @@ class AdaptiveMaster:
             s.src, s.gain, s.offset = self.src[s.lo:s.hi], self.gain[s.lo:s.hi], \
                 self.offset[s.lo:s.hi]
             s.fresh = self.fresh[s.lo:s.hi]
+            s.fresh_at = np.flatnonzero(s.fresh)
+            s.any_fresh = bool(s.fresh_at.size)
             s.u_vr = vr_array([L[i].dst_var.valueReference for i in mine])
             s.u_buf = ((fmi2Real * len(mine)).from_buffer(self.U, 8 * s.lo) if mine else None)
             s.rate = rates.get(ci)
@@ -117,6 +122,7 @@ class AdaptiveMaster:
         self.discard_retries = 0
         self.over_tolerance = 0
         self._states = None
+        self._trace = [] if adaptive.trace else None
 
     # ------------------------------------------------------------------ values
 
@@ -132,6 +138,7 @@ class AdaptiveMaster:
         self.th = [t0]
         self.t = t0
         self.peak = np.abs(self.Hist[0, self.src] * self.gain + self.offset)
+        self.floor = np.maximum(self.declared, self.peak)
         self._record(t0)
 
     def _read_z(self):
@@ -192,9 +199,14 @@ class AdaptiveMaster:
     # ------------------------------------------------------------------ one attempt
 
     def _weights(self, H):
-        """(w_old, w_fresh, w_true, w_iter, order) over the Hist rows for a step of H."""
+        """(w_old, w_fresh, w_true, w_iter, order, W3) over the Hist rows for a step of H;
+        ``W3``: the rows of w_true, the step's end and its start (for :meth:`_estimate`)."""
         k, n = self.k, len(self.th)
         old = [tj - self.t for tj in self.th]              # 0, -h1, ...
+        key = (n, *(round(x / H, 12) for x in old))
+        hit = self._wcache.get(key)
+        if hit is not None:      # steps of one size in a row: the same weights
+            return hit
         z = np.zeros(k + 2)
         w_old = z.copy()
         m = min(k + 1, n)
@@ -208,19 +220,27 @@ class AdaptiveMaster:
         # (trapezoidal, 2nd order; holding the end value alone was unstable on the stiff test)
         w_iter = z.copy()
         w_iter[:2] = 0.5
-        return w_old, w_fresh, w_true, w_iter, m
+        W3 = np.zeros((3, k + 2))
+        W3[0], W3[1, 0], W3[2, 1] = w_true, 1.0, 1.0
+        if len(self._wcache) > 4096:
+            self._wcache.clear()
+        out = self._wcache[key] = (w_old, w_fresh, w_true, w_iter, m, W3)
+        return out
 
     def _step_all(self, t, H, w_old=None, w_fresh=None):
         """Step every FMU over [t, t + H]; inputs from the weights (explicit) or from U."""
         Hist = self.Hist
+        if w_old is not None and self.nu:
+            # every input from the accepted samples at once (a small product per FMU cost
+            # more than the FMU's step); inputs from FMUs already stepped are redone below
+            self.U[:self.nu] = (w_old @ Hist[:, self.src]) * self.gain + self.offset
         for ci in self.order:
             s = self.slots[ci]
             inst, c = s.inst, s.inst.component
             if s.hi > s.lo:
-                if w_old is not None:
-                    A = Hist[:, s.src]
-                    u = np.where(s.fresh, w_fresh @ A, w_old @ A) * s.gain + s.offset
-                    self.U[s.lo:s.hi] = u
+                if w_old is not None and s.any_fresh:
+                    f = s.fresh_at
+                    self.U[s.lo + f] = (w_fresh @ Hist[:, s.src[f]]) * s.gain[f] + s.offset[f]
                 st = inst.c_set_real(c, s.u_vr, s.hi - s.lo, s.u_buf)
                 if st > 1:
                     inst.raise_status("fmi2SetReal", st, t)
@@ -261,33 +281,31 @@ class AdaptiveMaster:
                                       f"{row[j]} in '{comp}.{name}' at t={t:.6g}",
                                       component=comp, variable=f"{comp}.{name}", time=t)
 
-    def _estimate(self, u_used, w_true):
-        """(scaled defect per input, E, limiting index) of the step just computed."""
+    def _estimate(self, u_used, W3):
+        """(scaled defect per input, E, limiting index) of the step just computed; the
+        absolute defects stay in ``self._d``."""
         if not self.nu:
-            return np.zeros(0), 0.0, -1
-        A = self.Hist[:, self.src]
-        u_true = (w_true @ A) * self.gain + self.offset
-        d = np.abs(u_used - u_true)
-        end = A[0] * self.gain + self.offset
-        start = A[1] * self.gain + self.offset
-        hold = np.maximum(np.abs(u_used - end), np.abs(u_used - start))
-        d = np.where(self.feeds, np.maximum(d, hold), d)
-        newest = np.abs(end)
-        floor = np.maximum(self.declared, np.maximum(self.peak, newest))
-        sc = np.maximum((self.a.tolerance or 1.0) * np.maximum(np.abs(u_true), floor), 1e-300)
-        err = d / sc
-        i = int(np.argmax(err))
+            self._d = np.zeros(0)
+            return self._d, 0.0, -1
+        # rows: the better step mean (u_true), the source's end and start samples, converted
+        P = (W3 @ self.Hist[:, self.src]) * self.gain + self.offset
+        dev = np.abs(P - u_used)
+        d = np.where(self.feeds, dev.max(axis=0), dev[0])
+        floor = np.maximum(self.floor, np.abs(P[1]))
+        err = d / np.maximum(self.tol * np.maximum(np.abs(P[0]), floor), 1e-300)
+        i = int(err.argmax())
+        self._d = d
         return err, float(err[i]), i
 
     def _explicit(self, t, H):
-        w_old, w_fresh, w_true, _, order = self._weights(H)
+        w_old, w_fresh, _, _, order, W3 = self._weights(H)
         self._step_all(t, H, w_old, w_fresh)
-        err, E, i = self._estimate(self.U[:self.nu].copy(), w_true)
+        err, E, i = self._estimate(self.U[:self.nu].copy(), W3)
         return err, E, i, 1 if i >= 0 and self.feeds[i] else order, 0
 
     def _iterate(self, t, H):
         """Repeat the step from the saved state until the inputs converge (IQN-ILS)."""
-        w_old, _, w_true, w_iter, order = self._weights(H)
+        w_old, _, _, w_iter, order, W3 = self._weights(H)
         A = self.Hist[:, self.src]
         x = (w_old @ A) * self.gain + self.offset          # explicit predictor
         scale = np.maximum(np.maximum(np.abs(x), self.peak), self.declared)
@@ -304,7 +322,7 @@ class AdaptiveMaster:
             j = int(np.argmax(r)) if self.nu else -1
             worst = (float(r[j]) if self.nu else 0.0, j)
             if worst[0] <= 1.0:
-                err, E, i = self._estimate(x, w_true)
+                err, E, i = self._estimate(x, W3)
                 return err, E, i, 1 if i >= 0 and self.feeds[i] else order, it
             x = fp.update(x, fx)
             if not np.all(np.isfinite(x)):
@@ -441,11 +459,12 @@ class AdaptiveMaster:
             c["max_error"] = np.where(better, err, c["max_error"])
             c["max_error_time"] = np.where(better, t, c["max_error_time"])
             c["limiting_steps"][i] += 1
-            sc = np.maximum((self.a.tolerance or 1.0) * np.maximum(
-                np.abs(self.U[:self.nu]), np.maximum(self.peak, self.declared)), 1e-300)
-            c["defect_integral"] += err * sc * H
+            c["defect_integral"] += self._d * H
             self.peak = np.maximum(self.peak, np.abs(Hist[0, self.src] * self.gain
                                                      + self.offset))
+            self.floor = np.maximum(self.declared, self.peak)
+        if self._trace is not None:
+            self._trace.append((t, H, self.U[:self.nu].copy(), self._d.copy()))
         Hist[1:] = Hist[:-1].copy()
         self.th.insert(0, t + H)
         del self.th[self.k + 1:]
@@ -454,6 +473,19 @@ class AdaptiveMaster:
             self._read_z()
         self._record(t + H)
         self.n_done += 1
+
+    def coupling_trace(self):
+        """The held inputs and defects of the accepted steps (``trace`` runs), or None."""
+        if self._trace is None:
+            return None
+        n = len(self._trace)
+        tr = list(zip(*self._trace, strict=True)) if n else [[], [], [], []]
+        shape = (n, self.nu)
+        return {"labels": [lk.label for lk in self.links], "gain": self.gain.copy(),
+                "offset": self.offset.copy(), "feedthrough": self.feeds.copy(),
+                "time": np.array(tr[0], dtype=float),
+                "step": np.array(tr[1], dtype=float),
+                "given": np.array(tr[2]).reshape(shape), "defect": np.array(tr[3]).reshape(shape)}
 
     def report(self):
         """The manifest's ``adaptive`` section (step statistics, per connection, bonds)."""

@@ -135,7 +135,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
              progress=None, inputs=None, init_tolerance=1e-10, init_max_iterations=100,
              raise_on_failure=True, component_steps=None, cache=None, tolerance=None,
              min_step=None, max_step=None, coupling="explicit", coupling_tolerance=1e-6,
-             max_iterations=50, acceleration="anderson", power_bonds=None):
+             max_iterations=50, acceleration="anderson", power_bonds=None,
+             trace_coupling=False):
     """Run a co-simulation of the system in an SSP.
 
     Parameters
@@ -184,6 +185,10 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
     power_bonds : list of 'A.F:B.v', optional
         Force/velocity output pairs whose energy residual goes into the manifest (also from
         the SSD's ``org.orchestrator.powerBonds`` annotation; variable-step/iterative runs).
+    trace_coupling : bool
+        Variable-step/iterative runs: keep, per accepted step, the value every connected input
+        was held at and its estimated defect (``result.steps['coupling']``; 16 bytes per
+        connection and step, so off by default).
 
     Returns
     -------
@@ -200,6 +205,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
                                   coupling_tolerance, max_iterations, acceleration,
                                   list(power_bonds or ()) + ssd_bonds(ssd),
                                   bonds_given=bool(power_bonds))
+        if adaptive is not None and trace_coupling:
+            adaptive = dataclasses.replace(adaptive, trace=True)
         if adaptive is not None:
             return _simulate_adaptive(pkg, system, ssp_path, algorithm, extrapolation, t0, t1,
                                       overrides, parameter_set, record, inputs, out_dir,
@@ -428,8 +435,12 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             failure["fmu_log"] = logs[error.component][-20:]
         manifest["failure"] = failure
         manifest["last_good_time"] = float(t[-1]) if len(t) else None
-    result = SimulationResult(t, names, data, manifest, out_dir,
-                              None if adaptive_rec is None else adaptive_rec.history.columns())
+    steps = None
+    if adaptive_rec is not None:
+        steps = adaptive_rec.history.columns()
+        if settings.adaptive.trace:
+            steps["coupling"] = adaptive_rec.coupling_trace()
+    result = SimulationResult(t, names, data, manifest, out_dir, steps)
     if out_dir is not None:
         try:
             if adaptive_rec is not None:
