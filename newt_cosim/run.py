@@ -156,6 +156,7 @@ def _run_main(args) -> int:
     out = Path(args.out)
     try:
         text, skipped = _postprocess(args, out, sc)
+        text = _append_coupling_report(out, text)
     except Exception as exc:  # noqa: BLE001 - the results are written; say what failed after
         print(f"error[postprocess]: the run succeeded ({out / 'results.csv'}) but the plots/"
               f"summary failed: {type(exc).__name__}: {exc}", file=sys.stderr)
@@ -168,6 +169,28 @@ def _run_main(args) -> int:
         _print_adaptive(out)
         print(f"run folder: {out}")
     return 0
+
+
+def _append_coupling_report(out: Path, text: str | None) -> str | None:
+    """Variable-step / iterative runs: the per-connection coupling error (and power bonds)
+    of the manifest, appended to summary.txt (and summary.json as ``coupling``)."""
+    import json
+
+    from orchestrator.adaptive import format_report
+
+    a = json.loads((out / "manifest.json").read_text()).get("adaptive") or {}
+    if not a.get("connections"):
+        return text
+    section = format_report(a)
+    path = out / "summary.txt"
+    body = path.read_text() if path.exists() else ""
+    path.write_text(body + ("\n" if body else "") + section + "\n")
+    sj = out / "summary.json"
+    if sj.exists():
+        data = json.loads(sj.read_text())
+        data["coupling"] = {k: a[k] for k in ("connections", "power_bonds") if k in a}
+        sj.write_text(json.dumps(data, indent=2))
+    return section if text is None else text + "\n\n" + section
 
 
 def _print_adaptive(out: Path) -> None:

@@ -12,7 +12,10 @@ monolithic scipy reference - and prints two tables (also written as JSON):
    displacement ``y_v`` and the wheel travel against the reference, peak memory (RSS);
 2. accuracy per cost: per runner the largest candidate macro step that keeps the ``y_v`` error
    under 1 % of its peak (bisection over the candidates, the error assumed monotone in the step)
-   and the wall time at that step.
+   and the wall time at that step;
+3. the same for the error-controlled master (:mod:`newt_cosim.bench.adaptive`): the largest
+   tolerance meeting that accuracy, its macro steps and wall time against the cheapest fixed
+   step of table 2, and its error estimate against the true error per phase.
 
 Each runner lives in its own worker process (clean peak RSS, and one FMU crash cannot take the
 benchmark down); the rounds interleave the runners in a rotating order so that the load of a
@@ -37,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from newt_cosim.bench.adaptive import ADAPTIVE, DEFAULT_TOLERANCES, adaptive_table, format_adaptive
 from newt_cosim.bench.runners import RUNNERS, SIGNALS, unzip_ssp
 
 __all__ = ["add_parser", "main", "run_benchmark", "format_tables"]
@@ -146,7 +150,7 @@ def _say(quiet, *a):
 def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
                   candidates_ms=DEFAULT_CANDIDATES_MS, accuracy_repeats=3, threshold=0.01,
                   accuracy=True, fmpy_as_is_stop=6.0, pairs=12, pair_stop=6.0, quiet=False,
-                  work_dir=None) -> dict:
+                  work_dir=None, tolerances=DEFAULT_TOLERANCES) -> dict:
     """Run both benchmark tables; returns the JSON-ready result (see :func:`format_tables`).
 
     Parameters
@@ -158,7 +162,8 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
     candidates_ms : macro steps searched for table 2, ms (each must divide ``stop``)
     accuracy_repeats : timed runs per runner at its table-2 step (the search run counts as one)
     threshold : table-2 criterion, max |e(y_v)| < threshold * max |y_v| of the reference
-    accuracy : False skips table 2
+    accuracy : False skips tables 2 and 3
+    tolerances : candidate tolerances of table 3 (the adaptive runners)
     fmpy_as_is_stop : s simulated by the unmodified-FMPy check (0 skips it)
     pairs, pair_stop : back-to-back (floor, ours) pairs per configuration of ours and their
         simulated time, s, for the paired loop-overhead figures (0 pairs skips them)
@@ -170,6 +175,8 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
     unknown = [r for r in runners if r not in RUNNERS]
     if unknown:
         raise ValueError(f"unknown runner(s) {unknown}; known: {list(RUNNERS)}")
+    adaptive = [r for r in runners if r in ADAPTIVE]    # table 3 only: they take a tolerance
+    runners = [r for r in runners if r not in ADAPTIVE]
     if not _steps_ok(stop, step):
         raise ValueError(f"stop time {stop} s is not a whole number of {step} s steps")
     cands = sorted(h * 1e-3 for h in candidates_ms if _steps_ok(stop, h * 1e-3))
@@ -181,7 +188,7 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
     sha = hashlib.sha256(ssp.read_bytes()).hexdigest()
     ssp_dir = unzip_ssp(ssp, work / "ssp")
     load0 = os.getloadavg()
-    workers = {r: Worker(r, ssp, ssp_dir, work) for r in runners}  # start all, then wait
+    workers = {r: Worker(r, ssp, ssp_dir, work) for r in runners + adaptive}  # start, then wait
     result = {"settings": {"ssp": str(src_ssp), "ssp_sha256": sha, "step": step,
                            "stop_time": stop, "repeats": repeats,
                            "accuracy_repeats": accuracy_repeats, "threshold": threshold,
@@ -192,6 +199,8 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
               "notes": {}}
     try:
         base_rss = {r: w.wait_ready()["rss_mib"] for r, w in workers.items()}
+        if adaptive and not accuracy:
+            _say(quiet, "table 3 (adaptive runners) needs the accuracy tables: skipped")
         grid = _grid([step] + (cands if accuracy else []))
         _say(quiet, f"reference on a {1e3 * grid:g} ms grid ...")
         ref = reference(stop_time=stop, step=grid)
@@ -207,7 +216,10 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
         # ---- warm-up and setup probe
         setup, setup_cpu = {}, {}
         warm = min(stop, 1.0) if _steps_ok(min(stop, 1.0), step) else stop
-        for r, w in workers.items():
+        for r in adaptive:
+            workers[r].call(op="run", step=DEFAULT_TOLERANCES[0], stop=warm)
+        for r in runners:
+            w = workers[r]
             w.call(op="run", step=step, stop=warm)
             p = w.call(op="run", step=step, stop=SETUP_PROBE_STEPS * step)
             setup[r], setup_cpu[r] = p.get("wall", math.nan), p.get("cpu", math.nan)
@@ -237,7 +249,7 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
                     saved[r] = save
             _say(quiet, f"round {k + 1}/{repeats}: " + ", ".join(
                 f"{r} {walls[r][-1]:.2f}s" for r in runners))
-        peak_rss = {r: w.call(op="rss").get("rss_mib", math.nan) for r, w in workers.items()}
+        peak_rss = {r: workers[r].call(op="rss").get("rss_mib", math.nan) for r in runners}
         errors = {r: _errors(p, ref, grid, stop) for r, p in saved.items()}
         n_ref = int(round(stop / step))
         rows = []
@@ -290,6 +302,10 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
             result["table2"] = _accuracy(workers, [r for r in runners if r != "reference"], ref,
                                          grid, stop, step, cands, errors, walls, cpus,
                                          threshold * peak, accuracy_repeats, work, quiet)
+            if adaptive:
+                result["table3"] = adaptive_table(
+                    workers, adaptive, ref, stop, tolerances, threshold * peak,
+                    accuracy_repeats, work, result["table2"], lambda m: _say(quiet, m))
         result["targets"] = _targets(result)
     finally:
         for w in workers.values():
@@ -494,6 +510,8 @@ def format_tables(res) -> str:
             L.append(f"{r['label']:<27} {_f(r['step'], '7.2f', 1e3)} "
                      f"{_f(r['error_y_v'], '9.4f', 1e3)} {_f(r['wall_s'], '7.2f')} "
                      f"{_f(r.get('cpu_s'), '7.2f')}  {tried}")
+    if "table3" in res:
+        L += format_adaptive(res["table3"])
     tg = res.get("targets", {})
     lim = tg.get("limits", {})
     if tg:
@@ -556,7 +574,7 @@ def bench_main(args) -> int:
         accuracy_repeats=args.accuracy_repeats, threshold=args.threshold,
         accuracy=not args.no_accuracy, fmpy_as_is_stop=args.fmpy_as_is_stop, pairs=args.pairs,
         pair_stop=args.pair_stop, quiet=args.quiet,
-        work_dir=args.keep)
+        work_dir=args.keep, tolerances=[float(x) for x in args.tolerances.split(",")])
     print(format_tables(res))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -585,6 +603,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--threshold", type=float, default=0.01,
                    help="table-2 criterion: e(y_v) < threshold * peak |y_v| (default 0.01)")
     p.add_argument("--runners", default=None, help=f"comma list of {','.join(RUNNERS)}")
+    p.add_argument("--tolerances", default=",".join(format(t, "g") for t in DEFAULT_TOLERANCES),
+                   help="table-3 candidate tolerances of the adaptive runners "
+                        "(default %(default)s)")
     p.add_argument("--no-accuracy", action="store_true", help="skip table 2")
     p.add_argument("--fmpy-as-is-stop", type=float, default=6.0,
                    help="s simulated by the unmodified-FMPy check (0 = skip; default 6)")

@@ -6,6 +6,9 @@ the wall time of the whole call (load, initialise, step, free), the number of ma
 compared signals (``QuarterCar.y_v``, ``QuarterCar.wheel_travel``) on the times they belong to.
 
 * ``ours``: :func:`orchestrator.simulate` (Jacobi / Gauss-Seidel, extrapolation 0 / 2).
+* ``ours-adaptive``: the same with ``tolerance=`` (error-controlled macro step, rollback; the
+  maximum step of ``newt-cosim run --tolerance``, 10 ms); ``h`` is then the tolerance, and the
+  run keeps the coupling trace (held inputs and estimated defects) for the per-phase table.
 * ``fmpy``: :func:`fmpy.ssp.simulation.simulate_ssp` with the baseline parameter set given
   explicitly (it ignores SSD ParameterBindings), after :func:`fmpy_shims` has patched the two
   setup-time defects that stop it on our SSP (no String parameters; an unconnected input wired
@@ -59,6 +62,8 @@ class Run:
     values: dict
     loop_wall: float | None = None
     loop_cpu: float | None = None
+    rejected: int = 0
+    trace: dict | None = None
 
 
 class _LoopClock:
@@ -100,6 +105,22 @@ def _ours(ssp, ssp_dir, h, stop, algorithm, extrapolation):
     wall = time.perf_counter() - w0
     return Run(wall, _n_steps(stop, h), np.asarray(res.time),
                {s: np.asarray(res[s]) for s in SIGNALS}, *clock.times())
+
+
+def _ours_adaptive(ssp, ssp_dir, tol, stop, algorithm, extrapolation):
+    from newt_cosim.run import ADAPTIVE_MAX_STEP
+    from orchestrator import simulate
+
+    clock = _LoopClock()
+    w0 = time.perf_counter()
+    res = simulate(ssp, stop_time=stop, tolerance=tol, max_step=ADAPTIVE_MAX_STEP,
+                   algorithm=algorithm, extrapolation=extrapolation, progress=clock,
+                   record=list(SIGNALS), trace_coupling=True)
+    wall = time.perf_counter() - w0
+    acc = np.asarray(res.steps["accepted"], dtype=bool)
+    return Run(wall, int(acc.sum()), np.asarray(res.time),
+               {s: np.asarray(res[s]) for s in SIGNALS}, *clock.times(),
+               rejected=int((~acc).sum()), trace=res.steps["coupling"])
 
 
 # --------------------------------------------------------------------------- FMPy simulate_ssp
@@ -381,6 +402,10 @@ RUNNERS = {
     "ours-jacobi-2": ("ours Jacobi ex2", lambda *a: _ours(*a, "jacobi", 2)),
     "ours-gs-0": ("ours Gauss-Seidel ex0", lambda *a: _ours(*a, "gauss-seidel", 0)),
     "ours-gs-2": ("ours Gauss-Seidel ex2", lambda *a: _ours(*a, "gauss-seidel", 2)),
+    "ours-adaptive-jacobi-1": ("ours adaptive Jacobi ex1",
+                               lambda *a: _ours_adaptive(*a, "jacobi", 1)),
+    "ours-adaptive-gs-1": ("ours adaptive G-S ex1",
+                           lambda *a: _ours_adaptive(*a, "gauss-seidel", 1)),
     "fmpy": ("FMPy simulate_ssp", _fmpy),
     "libcosim": ("libcosim", _libcosim),
     "floor": ("floor (raw FMI calls)", _floor),
@@ -435,10 +460,13 @@ def worker_main(argv=None) -> int:
                 r = run(name, ssp, ssp_dir, float(cmd["step"]), float(cmd["stop"]))
                 cpu = time.process_time() - c0  # all threads of the process (libcosim has several)
                 out = {"wall": r.wall, "cpu": cpu, "n_steps": r.n_steps, "rss_mib": _rss_mib(),
-                       "loop_wall": r.loop_wall, "loop_cpu": r.loop_cpu}
+                       "loop_wall": r.loop_wall, "loop_cpu": r.loop_cpu,
+                       "rejected": r.rejected}
                 if cmd.get("save"):
-                    np.savez(cmd["save"], time=r.time, **{k.replace(".", "__"): v
-                                                         for k, v in r.values.items()})
+                    extra = {} if r.trace is None else {
+                        f"trace_{k}": np.asarray(v) for k, v in r.trace.items()}
+                    np.savez(cmd["save"], time=r.time, **extra,
+                             **{k.replace(".", "__"): v for k, v in r.values.items()})
         except Exception as exc:  # noqa: BLE001 - reported to the driver, which names the runner
             out = {"failed": f"{type(exc).__name__}: {exc}"}
         proto.write(json.dumps(out) + "\n")

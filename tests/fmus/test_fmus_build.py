@@ -336,3 +336,16 @@ def test_outside_a_source_checkout_the_application_says_so(built_fmus, tmp_path,
                            env=_env_without_root(), capture_output=True, text=True, timeout=120)
         assert p.returncode == code and p.stderr.startswith(start), p.stderr
         assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_every_real_input_and_output_declares_a_nominal(built_fmus):
+    """FMI nominal on every Real input and output (the error-controlled master's absolute
+    floor, a tool's absolute tolerance): positive and finite, in the model description."""
+    from fmpy import read_model_description
+
+    for name, path in built_fmus.items():
+        md = read_model_description(str(path))
+        for v in md.modelVariables:
+            if v.type == "Real" and v.causality in ("input", "output"):
+                assert v.nominal is not None, f"{name}.{v.name} declares no nominal"
+                assert 0 < float(v.nominal) < float("inf"), f"{name}.{v.name}"
