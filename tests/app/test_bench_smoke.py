@@ -12,6 +12,7 @@ import math
 
 import pytest
 
+from newt_cosim.bench import adaptive as bench_adaptive
 from newt_cosim.bench import master as bench
 from newt_cosim.bench import runners as bench_runners
 from newt_cosim.ssp import pack as ssp_pack
@@ -36,7 +37,8 @@ def test_quick_benchmark_runs_every_runner(bench_ssp, tmp_path, capsys):
     assert code == 0, text
     res = json.loads(out.read_text())
     rows = {r["runner"]: r for r in res["table1"]}
-    assert set(rows) == set(bench_runners.RUNNERS)
+    fixed = set(bench_runners.RUNNERS) - set(bench_adaptive.ADAPTIVE)
+    assert set(rows) == fixed
     for name, r in rows.items():
         assert r["failed"] is None, (name, r["failed"])
         assert math.isfinite(r["wall_s"]) and r["wall_s"] > 0, name
@@ -45,7 +47,15 @@ def test_quick_benchmark_runs_every_runner(bench_ssp, tmp_path, capsys):
         assert r["label"] in text
     assert "Accuracy per cost" in text
     t2 = {r["runner"]: r for r in res["table2"]["rows"]}
-    assert set(t2) == set(bench_runners.RUNNERS) - {"reference"}
+    assert set(t2) == fixed - {"reference"}
+    # table 3: the adaptive runners, each at a tolerance that met the limit (standstill: exact)
+    t3 = {r["runner"]: r for r in res["table3"]["rows"]}
+    assert set(t3) == set(bench_adaptive.ADAPTIVE)
+    for name, r in t3.items():
+        assert r["tolerance"] is not None and r["error_y_v"] < 1e-9, name
+        assert r["accepted"] >= 1 and r["vs_fixed"]["steps_ratio"] > 0, name
+        assert r["label"] in text
+    assert "error-controlled macro step" in text
     # FMPy as is: our String parameters are refused by name
     assert "String" in res["notes"]["fmpy_as_is"]["full parameter set"]
     assert set(res["targets"]) >= set(bench.OURS)
