@@ -22,11 +22,8 @@ shrinks (no rejection: the manifest says ``rollback: false``).
 """
 
 import dataclasses
-import functools
 import math
 from fractions import Fraction
-
-import numpy as np
 
 from .anderson import ACCELERATIONS
 from .errors import ParameterError, SimulationError
@@ -163,17 +160,29 @@ def step_quantum(rates, span, names):
 
 
 def mean_weights(nodes, H):
-    """``w`` with ``w @ y`` = mean over ``[0, H]`` of the polynomial through ``(nodes, y)``."""
-    return _mean_weights(tuple(round(x / H, 12) for x in nodes))
+    """``w`` with ``w @ y`` = mean over ``[0, H]`` of the polynomial through ``(nodes, y)``.
 
-
-@functools.lru_cache(maxsize=4096)
-def _mean_weights(s):
-    """:func:`mean_weights` on nodes scaled by H (steps on a ladder repeat these often)."""
+    The integrals over [0, 1] of the Lagrange basis polynomials through ``nodes / H``, each
+    expanded by multiplying its factors in, in a fixed order of operations: the adaptive C
+    kernel (``_adaptive_kernel.c``) repeats it bit for bit."""
+    s = [x / H for x in nodes]
     n = len(s)
-    V = np.vander(np.array(s), n, increasing=True).T
-    w = np.linalg.solve(V, 1.0 / np.arange(1, n + 1))
-    w.setflags(write=False)
+    w = []
+    for j in range(n):
+        c, den = [1.0], 1.0            # coefficients of prod_{i != j} (x - s_i), ascending
+        for i in range(n):
+            if i == j:
+                continue
+            nc = [0.0] * (len(c) + 1)
+            for q, cq in enumerate(c):
+                nc[q] = nc[q] - cq * s[i]
+                nc[q + 1] = nc[q + 1] + cq
+            c = nc
+            den = den * (s[j] - s[i])
+        integral = 0.0
+        for q, cq in enumerate(c):
+            integral = integral + cq / float(q + 1)
+        w.append(integral / den)
     return w
 
 

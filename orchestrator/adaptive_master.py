@@ -24,16 +24,31 @@ _EPS = 1e-12
 LADDER = 2
 
 
+def _mix(w, lo, A):
+    """``sum_r w[r] A[lo + r]``, summed from the first term in row order (numpy's dense product
+    may sum in another order; the adaptive C kernel sums exactly so)."""
+    acc = w[0] * A[lo]
+    for r in range(1, len(w)):
+        acc = acc + w[r] * A[lo + r]
+    return acc
+
+
 class _Slot:
-    __slots__ = ("inst", "index", "name", "y_vr", "y_n", "y_buf", "lo", "hi", "src", "gain",
-                 "offset", "fresh", "fresh_at", "any_fresh", "u_vr", "u_buf", "nsub", "rate",
-                 "zvars", "zlinks", "sources")
+    __slots__ = ("inst", "index", "name", "y_vr", "y_n", "y_off", "y_buf", "lo", "hi", "src",
+                 "gain", "offset", "fresh", "fresh_at", "any_fresh", "u_vr", "u_buf", "nsub",
+                 "rate", "zvars", "zlinks", "sources")
 
 
 class AdaptiveMaster:
     """Steps a system with variable macro steps (``settings.tolerance``) and/or iterative
     coupling; ``run`` returns when the stop time is reached, raising on failure (the recorded
-    rows stay available through :meth:`data`)."""
+    rows stay available through :meth:`data`).
+
+    An explicit run with a tolerance and rollback is stepped by the C kernel of
+    :mod:`orchestrator.adaptive_kernel` when it can be built (same bits); the loop here is the
+    reference and runs everything else."""
+
+    EPS, LADDER = _EPS, LADDER
 
     def __init__(self, system, instances, algorithm, extrapolation, recorded, sources,
                  adaptive, rates, rollback):
@@ -83,6 +98,7 @@ class AdaptiveMaster:
             s = _Slot()
             s.inst, s.index, s.name = instances[ci], ci, comp.name
             s.y_n = len(yvars[ci])
+            s.y_off = start[ci]
             s.y_vr = vr_array([v.valueReference for v in yvars[ci]])
             s.y_buf = ((fmi2Real * s.y_n).from_buffer(self.Hist[0], 8 * start[ci])
                        if s.y_n else None)
@@ -123,6 +139,7 @@ class AdaptiveMaster:
         self.over_tolerance = 0
         self._states = None
         self._trace = [] if adaptive.trace else None
+        self.kernel = None
 
     # ------------------------------------------------------------------ values
 
@@ -199,32 +216,20 @@ class AdaptiveMaster:
     # ------------------------------------------------------------------ one attempt
 
     def _weights(self, H):
-        """(w_old, w_fresh, w_true, w_iter, order, W3) over the Hist rows for a step of H;
-        ``W3``: the rows of w_true, the step's end and its start (for :meth:`_estimate`)."""
+        """(w_old, w_fresh, w_true, m): the step-mean weights of the Hist rows 1..m, 0..mf and
+        0..m (mf = min(k, samples)) for a step of H, cached on the exact nodes."""
         k, n = self.k, len(self.th)
         old = [tj - self.t for tj in self.th]              # 0, -h1, ...
-        key = (n, *(round(x / H, 12) for x in old))
+        key = (H, *old)
         hit = self._wcache.get(key)
-        if hit is not None:      # steps of one size in a row: the same weights
+        if hit is not None:
             return hit
-        z = np.zeros(k + 2)
-        w_old = z.copy()
-        m = min(k + 1, n)
-        w_old[1:1 + m] = mean_weights(old[:m], H)
-        w_fresh = z.copy()
-        mf = min(k, n)
-        w_fresh[:1 + mf] = mean_weights([H] + old[:mf], H)
-        w_true = z.copy()
-        w_true[:1 + m] = mean_weights([H] + old[:m], H)
-        # converged inputs: the step mean of the line through the start and end values
-        # (trapezoidal, 2nd order; holding the end value alone was unstable on the stiff test)
-        w_iter = z.copy()
-        w_iter[:2] = 0.5
-        W3 = np.zeros((3, k + 2))
-        W3[0], W3[1, 0], W3[2, 1] = w_true, 1.0, 1.0
+        m, mf = min(k + 1, n), min(k, n)
+        out = (mean_weights(old[:m], H), mean_weights([H] + old[:mf], H),
+               mean_weights([H] + old[:m], H), m)
         if len(self._wcache) > 4096:
             self._wcache.clear()
-        out = self._wcache[key] = (w_old, w_fresh, w_true, w_iter, m, W3)
+        self._wcache[key] = out
         return out
 
     def _step_all(self, t, H, w_old=None, w_fresh=None):
@@ -233,14 +238,15 @@ class AdaptiveMaster:
         if w_old is not None and self.nu:
             # every input from the accepted samples at once (a small product per FMU cost
             # more than the FMU's step); inputs from FMUs already stepped are redone below
-            self.U[:self.nu] = (w_old @ Hist[:, self.src]) * self.gain + self.offset
+            self.U[:self.nu] = _mix(w_old, 1, Hist[:, self.src]) * self.gain + self.offset
         for ci in self.order:
             s = self.slots[ci]
             inst, c = s.inst, s.inst.component
             if s.hi > s.lo:
                 if w_old is not None and s.any_fresh:
                     f = s.fresh_at
-                    self.U[s.lo + f] = (w_fresh @ Hist[:, s.src[f]]) * s.gain[f] + s.offset[f]
+                    self.U[s.lo + f] = _mix(w_fresh, 0, Hist[:, s.src[f]]) * s.gain[f] \
+                        + s.offset[f]
                 st = inst.c_set_real(c, s.u_vr, s.hi - s.lo, s.u_buf)
                 if st > 1:
                     inst.raise_status("fmi2SetReal", st, t)
@@ -281,33 +287,36 @@ class AdaptiveMaster:
                                       f"{row[j]} in '{comp}.{name}' at t={t:.6g}",
                                       component=comp, variable=f"{comp}.{name}", time=t)
 
-    def _estimate(self, u_used, W3):
+    def _estimate(self, u_used, w_true):
         """(scaled defect per input, E, limiting index) of the step just computed; the
         absolute defects stay in ``self._d``."""
         if not self.nu:
             self._d = np.zeros(0)
             return self._d, 0.0, -1
-        # rows: the better step mean (u_true), the source's end and start samples, converted
-        P = (W3 @ self.Hist[:, self.src]) * self.gain + self.offset
-        dev = np.abs(P - u_used)
-        d = np.where(self.feeds, dev.max(axis=0), dev[0])
-        floor = np.maximum(self.floor, np.abs(P[1]))
-        err = d / np.maximum(self.tol * np.maximum(np.abs(P[0]), floor), 1e-300)
+        A = self.Hist[:, self.src]
+        u_true = _mix(w_true, 0, A) * self.gain + self.offset     # the better step mean
+        end = A[0] * self.gain + self.offset                       # the sources' samples
+        start = A[1] * self.gain + self.offset
+        d = np.abs(u_used - u_true)
+        hold = np.maximum(np.maximum(d, np.abs(u_used - end)), np.abs(u_used - start))
+        d = np.where(self.feeds, hold, d)
+        floor = np.maximum(self.floor, np.abs(end))
+        err = d / np.maximum(self.tol * np.maximum(np.abs(u_true), floor), 1e-300)
         i = int(err.argmax())
         self._d = d
         return err, float(err[i]), i
 
     def _explicit(self, t, H):
-        w_old, w_fresh, _, _, order, W3 = self._weights(H)
+        w_old, w_fresh, w_true, order = self._weights(H)
         self._step_all(t, H, w_old, w_fresh)
-        err, E, i = self._estimate(self.U[:self.nu].copy(), W3)
+        err, E, i = self._estimate(self.U[:self.nu].copy(), w_true)
         return err, E, i, 1 if i >= 0 and self.feeds[i] else order, 0
 
     def _iterate(self, t, H):
         """Repeat the step from the saved state until the inputs converge (IQN-ILS)."""
-        w_old, _, _, w_iter, order, W3 = self._weights(H)
+        w_old, _, w_true, order = self._weights(H)
         A = self.Hist[:, self.src]
-        x = (w_old @ A) * self.gain + self.offset          # explicit predictor
+        x = _mix(w_old, 1, A) * self.gain + self.offset    # explicit predictor
         scale = np.maximum(np.maximum(np.abs(x), self.peak), self.declared)
         scale = np.maximum(self.a.coupling_tolerance * scale, 1e-300)
         fp = FixedPoint(scale, self.a.acceleration)
@@ -317,12 +326,16 @@ class AdaptiveMaster:
                 self._restore(t)
             self.U[:self.nu] = x
             self._step_all(t, H)
-            fx = (w_iter @ self.Hist[:, self.src]) * self.gain + self.offset
+            # converged inputs: the step mean of the line through the start and end values
+            # (trapezoidal, 2nd order; holding the end value alone was unstable on the stiff
+            # test)
+            A = self.Hist[:, self.src]
+            fx = (0.5 * A[0] + 0.5 * A[1]) * self.gain + self.offset
             r = np.abs(fx - x) / scale
             j = int(np.argmax(r)) if self.nu else -1
             worst = (float(r[j]) if self.nu else 0.0, j)
             if worst[0] <= 1.0:
-                err, E, i = self._estimate(x, W3)
+                err, E, i = self._estimate(x, w_true)
                 return err, E, i, 1 if i >= 0 and self.feeds[i] else order, it
             x = fp.update(x, fx)
             if not np.all(np.isfinite(x)):
@@ -360,6 +373,11 @@ class AdaptiveMaster:
 
     def run(self, t0, t1, q, stop, tick=None):
         """Step from t0 to t1; ``stop.check(t)`` between steps, ``tick(fraction)``."""
+        from . import adaptive_kernel
+
+        kernel, self.kernel = adaptive_kernel.runner(self, q)
+        if kernel is not None:
+            return kernel.run(t0, t1, stop, tick)
         a = self.a
         control = a.tolerance is not None
         for s in self.slots:
@@ -500,7 +518,7 @@ class AdaptiveMaster:
                "over_tolerance_steps": self.over_tolerance,
                "smallest_step": min(steps) if steps else None,
                "largest_step": max(steps) if steps else None,
-               "step_history": "steps.csv"}
+               "step_history": "steps.csv", "kernel": self.kernel}
         if self.iterative:
             its = self.iterations or [0]
             out.update({"coupling_tolerance": self.a.coupling_tolerance,

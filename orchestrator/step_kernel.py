@@ -84,21 +84,22 @@ def cache_dir():
     return Path(base) / "orchestrator"
 
 
-def _library_path(cc):
-    key = hashlib.sha256(SOURCE.read_bytes())
-    key.update(repr((CFLAGS, cc, sys.platform, platform.machine(), ABI)).encode())
+def _library_path(cc, source=SOURCE, abi=ABI):
+    key = hashlib.sha256(source.read_bytes())
+    key.update(repr((CFLAGS, cc, sys.platform, platform.machine(), abi)).encode())
     ext = ".dylib" if sys.platform == "darwin" else ".so"
-    return cache_dir() / f"step_kernel-{key.hexdigest()[:16]}{ext}"
+    return cache_dir() / f"{source.stem.lstrip('_')}-{key.hexdigest()[:16]}{ext}"
 
 
-def _compile(cc, target):
-    """Compile the kernel into ``target`` (atomic: parallel first uses cannot see half a file)."""
+def _compile(cc, target, source=SOURCE):
+    """Compile ``source`` into ``target`` (atomic: parallel first uses cannot see half a
+    file)."""
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=target.stem + "-", suffix=target.suffix + ".tmp",
                                dir=target.parent)
     os.close(fd)
     try:
-        out = subprocess.run([cc, *CFLAGS, "-o", tmp, str(SOURCE), "-lm"],
+        out = subprocess.run([cc, *CFLAGS, "-o", tmp, str(source), "-lm"],
                              capture_output=True, text=True, timeout=120)
         if out.returncode:
             msg = (out.stderr or out.stdout).strip().splitlines()
@@ -121,23 +122,32 @@ def load():
     return _STATE["lib"], _STATE["reason"]
 
 
-def _load():
+def build_library(source, abi_symbol, abi, what="step kernel"):
+    """``(ctypes.CDLL, None)`` of ``source`` compiled into the cache (once per source, flags
+    and platform), or ``(None, reason)``; the library's ``abi_symbol()`` must return ``abi``."""
     if sys.platform == "win32":
         return None, "python (no kernel build on Windows)"
     cc = os.environ.get("CC") or "cc"
-    if not SOURCE.is_file():
-        return None, f"python (kernel source {SOURCE.name} not installed)"
+    if not source.is_file():
+        return None, f"python (kernel source {source.name} not installed)"
     try:
-        path = _library_path(cc)
+        path = _library_path(cc, source, abi)
         if not path.is_file():
             if shutil.which(cc) is None:
-                return None, f"python (no C compiler '{cc}' to build the step kernel)"
-            _compile(cc, path)
+                return None, f"python (no C compiler '{cc}' to build the {what})"
+            _compile(cc, path, source)
         lib = ctypes.CDLL(str(path))     # CDLL: the GIL is released while a chunk runs
-        if lib.step_kernel_abi() != ABI:
-            return None, f"python (step kernel {path} has another ABI)"
-    except (OSError, subprocess.SubprocessError) as exc:
-        return None, f"python (step kernel unavailable: {exc})"
+        if getattr(lib, abi_symbol)() != abi:
+            return None, f"python ({what} {path} has another ABI)"
+    except (OSError, subprocess.SubprocessError, AttributeError) as exc:
+        return None, f"python ({what} unavailable: {exc})"
+    return lib, None
+
+
+def _load():
+    lib, reason = build_library(SOURCE, "step_kernel_abi", ABI)
+    if lib is None:
+        return None, reason
     lib.step_kernel_run.argtypes = [ctypes.POINTER(_Program), c_int64, c_int64,
                                     ctypes.POINTER(_Result)]
     lib.step_kernel_run.restype = c_int64
