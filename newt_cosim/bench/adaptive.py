@@ -124,8 +124,9 @@ def _pick(conns):
 
 
 def adaptive_table(workers, runners, ref, stop, tolerances, limit, repeats, work, table2,
-                   say):
-    """Table 3 (see the module docstring); ``table2``: the fixed-step accuracy rows."""
+                   say, table1=()):
+    """Table 3 (see the module docstring); ``table2``: the fixed-step accuracy rows,
+    ``table1``: the fixed-step rows at the benchmark's step (their stepping-loop times)."""
     tols = sorted(tolerances, reverse=True)          # cheapest first
     ph = phases(stop)
     fixed = [r for r in table2["rows"] if r["runner"] in FIXED and r["wall_s"]]
@@ -143,6 +144,7 @@ def adaptive_table(workers, runners, ref, stop, tolerances, limit, repeats, work
                 d = np.load(save)
                 known[tol] = {"error_y_v": _errors(d, ref, stop)["QuarterCar.y_v"],
                               "wall": out["wall"], "cpu": out["cpu"],
+                              "loop": out.get("loop_wall"),
                               "accepted": out["n_steps"], "rejected": out["rejected"],
                               "save": save}
             say(f"  adaptive {r} tol {tol:g}: e(y_v) = {known[tol]['error_y_v']:.3e} m, "
@@ -163,29 +165,39 @@ def adaptive_table(workers, runners, ref, stop, tolerances, limit, repeats, work
             continue
         tol = tols[pick]
         k = known[tol]
-        walls, cpus = [k["wall"]], [k["cpu"]]
+        walls, cpus, loops = [k["wall"]], [k["cpu"]], [k["loop"]]
         for _ in range(max(repeats - 1, 0)):
             out = workers[r].call(op="run", step=tol, stop=stop)
             walls.append(out.get("wall", math.nan))
             cpus.append(out.get("cpu", math.nan))
+            loops.append(out.get("loop_wall"))
+        loops = [x for x in loops if x is not None]
         d = np.load(k["save"])
         est = estimate_vs_true(d, ref, ph)
         row.update({"tolerance": tol, "error_y_v": k["error_y_v"], "accepted": k["accepted"],
                     "rejected": k["rejected"], "walls": walls, "cpus": cpus,
                     "wall_s": float(np.median(walls)), "cpu_s": float(np.median(cpus)),
+                    "loop_s": float(np.median(loops)) if loops else None,
                     "error_y_v_by_phase": _yv_error_by_phase(d, ref, ph),
                     "estimate_vs_true": est,
                     "by_phase": {p: _pick(c) for p, c in est.items()}})
         if best is not None:
             n_fixed = round(stop / best["step"])
+            t1row = next((x for x in table1 if x["runner"] == best["runner"]
+                          and x.get("n_steps") == n_fixed), None)
+            fixed_loop = float(np.nanmedian(t1row["loop_walls"])) \
+                if t1row and t1row.get("loop_walls") else None
             row["vs_fixed"] = {"runner": best["runner"], "step": best["step"],
                                "steps": n_fixed, "wall_s": best["wall_s"],
                                "steps_ratio": n_fixed / (k["accepted"] + k["rejected"]),
                                "accepted_steps_ratio": n_fixed / k["accepted"],
-                               "wall_ratio": row["wall_s"] / best["wall_s"]}
+                               "wall_ratio": row["wall_s"] / best["wall_s"],
+                               "loop_s": fixed_loop,
+                               "loop_ratio": (row["loop_s"] / fixed_loop
+                                              if fixed_loop and row["loop_s"] else None)}
         rows.append(row)
     return {"limit_y_v": limit, "tolerances": tols, "phases": ph, "targets": TARGETS,
-            "rows": rows}
+            "rows": rows, "note": "loop: the stepping loop alone (setup and teardown out)"}
 
 
 def _g(x, fmt):
@@ -202,15 +214,17 @@ def format_adaptive(t3) -> list[str]:
              "fixed step of ours in the table above (targets: >= "
              f"{tg['steps_ratio']:g}x fewer macro steps, <= {tg['wall_ratio']:.2f} x its wall)",
          f"{'runner':<27} {'tol':>6} {'steps':>6} {'rej':>5} {'e(y_v) mm':>9} {'wall s':>7} "
-         f"{'cpu s':>6}  vs fixed: {'steps':>5} {'wall':>5}"]
+         f"{'cpu s':>6} {'loop s':>6}  vs fixed: {'steps':>5} {'wall':>5} {'loop':>5}"]
     for r in t3["rows"]:
         if r.get("tolerance") is None:
             L.append(f"{r['label']:<27} no tolerance met the limit (tried {r['tried']})")
             continue
         v = r.get("vs_fixed") or {}
         L.append(f"{r['label']:<27} {r['tolerance']:6.0e} {r['accepted']:6d} {r['rejected']:5d} "
-                 f"{1e3 * r['error_y_v']:9.4f} {r['wall_s']:7.2f} {r['cpu_s']:6.2f}  "
-                 f"{'':10}{_g(v.get('steps_ratio'), '5.1f')}x {_g(v.get('wall_ratio'), '5.2f')}x"
+                 f"{1e3 * r['error_y_v']:9.4f} {r['wall_s']:7.2f} {r['cpu_s']:6.2f} "
+                 f"{_g(r.get('loop_s'), '6.3f')}  "
+                 f"{'':10}{_g(v.get('steps_ratio'), '5.1f')}x {_g(v.get('wall_ratio'), '5.2f')}x "
+                 f"{_g(v.get('loop_ratio'), '5.2f')}x"
                  + (f"  (fixed: {v['runner']} at {1e3 * v['step']:g} ms, {v['steps']} steps, "
                     f"{v['wall_s']:.2f} s)" if v else ""))
     for r in t3["rows"]:

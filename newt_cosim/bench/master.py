@@ -305,7 +305,8 @@ def run_benchmark(ssp, step=1e-3, stop=30.0, repeats=5, runners=None,
             if adaptive:
                 result["table3"] = adaptive_table(
                     workers, adaptive, ref, stop, tolerances, threshold * peak,
-                    accuracy_repeats, work, result["table2"], lambda m: _say(quiet, m))
+                    accuracy_repeats, work, result["table2"], lambda m: _say(quiet, m),
+                    result["table1"])
         result["targets"] = _targets(result)
     finally:
         for w in workers.values():
