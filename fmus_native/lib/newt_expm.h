@@ -13,7 +13,7 @@
 #define NEWT_EXPM_H
 
 /* largest n supported (workspace lives on the stack: no allocation, no global state) */
-#define NEWT_EXPM_MAX_N 12
+#define NEWT_EXPM_MAX_N 16
 
 /* e = expm(a) for an n x n row-major matrix a (1 <= n <= NEWT_EXPM_MAX_N; a and e may
  * alias). Returns 0, or -1 if n is out of range or the Pade denominator is exactly singular

@@ -1,0 +1,684 @@
+/* HalfVehicleBody.c - the pitch-plane half vehicle (issue #15; thesis sec. 5.6, 6.1, Table
+ * 6.1), native twin of fmus_src/newt_fmu_half_vehicle_body.py on
+ * newt_physics/half_vehicle.py (geometry, state_space, eigenmodes, Discretisation, outputs).
+ *
+ * State x = [y_s, theta, y_uf, y_ur, z_s, omega, z_uf, z_ur], inputs u = [y_gf, y_gr, a, F_D,
+ * F_r, F_link_f, Fair_f, Fair_r] (the last two: an airborne tyre's constant force N_t0).
+ * Exact zero-order hold: (Ad, Bd) from one matrix exponential of [[A, B], [0, 0]] h (16 x 16,
+ * newt_expm = scipy's expm), cached per step size and contact mode; a step within 1e-9
+ * (relative) of the last one uses the last one's matrices. With tyre_lift_off the step is split
+ * into sub-steps of at most 1 ms; where a sub-step ends in another contact mode, the earliest
+ * switch of either tyre is located by brentq on its gap (xtol 1e-14) and the flow restarted
+ * there in the new mode (at most 16 switches per sub-step), exactly as the Python twin.
+ */
+#if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
+#define __USE_MINGW_ANSI_STDIO 1 /* C99 %g ("1e-05"), not msvcrt's ("1e-005") */
+#endif
+#include <float.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "newt_model.h"
+#include "newt_brentq.h"
+#include "newt_checks.h"
+#include "newt_eig.h"
+#include "newt_expm.h"
+
+#define PI 3.141592653589793 /* math.pi */
+#define NX 8                 /* states */
+#define NU 8                 /* inputs, with the airborne tyres' forces */
+#define DETECT_DT 1e-3       /* Discretisation(detect_dt=1e-3) */
+#define MAX_SWITCHES 16      /* Discretisation._substep's range(16) */
+/* Bound of one lift-off step's work (the contract: no unbounded loop). The Python twin has no
+ * such bound (it would take hours for such a step); QuarterCar's limit and message. */
+#define MAX_SUBSTEPS 100000
+#define N_SLOTS 8 /* cached (h, mode) matrix pairs */
+
+typedef struct {
+    double x[NX];
+    double h; /* the step size whose matrices the last step used (HalfVehicleBody._h) */
+} State;
+
+const size_t MODEL_STATE_SIZE = sizeof(State);
+
+typedef struct {
+    double h;
+    int mode, used;          /* mode: bit 0 front airborne, bit 1 rear airborne */
+    double ad[NX * NX], bd[NX * NU];
+} Slot;
+
+typedef struct {
+    /* HalfVehicleParams and Geometry */
+    double k_wf, c_wf, k_tf, k_wr, c_wr, k_tr;
+    double m_s, l_f, l_r, h_s, N_f0, N_r0, tan_xi_R;
+    double gap0[2]; /* N_t0 / k_t: contact while y_u - y_g < gap0 */
+    int lift_off;
+    double A[4][NX * NX], B[4][NX * NU]; /* state_space per airborne mode */
+    Slot slot[N_SLOTS];
+    int next;
+} Cache;
+
+/* ---- matrices ---------------------------------------------------------------------------- */
+
+/* matrices(p, lift_f, lift_r) and state_space: M, C, K, Bq as numpy forms them (the products
+ * with the diagonal Mi are exact: (1 / M_i) K_ij) */
+static void state_space(Cache *c, const double *r, int mode, double *A, double *B)
+{
+    double Gf[4], Gr[4], Mi[4], K[16], C[16], ktf, ktr, t = c->tan_xi_R;
+    int i, j;
+    Gf[0] = -1.0;
+    Gf[1] = -c->l_f;
+    Gf[2] = 1.0;
+    Gf[3] = 0.0;
+    Gr[0] = -1.0;
+    Gr[1] = c->l_r;
+    Gr[2] = 0.0;
+    Gr[3] = 1.0;
+    Mi[0] = 1.0 / c->m_s;
+    Mi[1] = 1.0 / r[VR_I_y];
+    Mi[2] = 1.0 / r[VR_m_uf];
+    Mi[3] = 1.0 / r[VR_m_ur];
+    ktf = (mode & 1) ? 0.0 : c->k_tf;
+    ktr = (mode & 2) ? 0.0 : c->k_tr;
+    for (i = 0; i < 4; i++) {
+        for (j = 0; j < 4; j++) {
+            K[4 * i + j] = c->k_wf * (Gf[i] * Gf[j]) + c->k_wr * (Gr[i] * Gr[j]);
+            C[4 * i + j] = c->c_wf * (Gf[i] * Gf[j]) + c->c_wr * (Gr[i] * Gr[j]);
+        }
+    }
+    K[10] += ktf;
+    K[15] += ktr;
+    {
+        /* columns: y_gf, y_gr, a, F_D, F_r, F_link_f, and the airborne tyres' forces */
+        const double Bq[32] = {
+            0.0, 0.0, 0.0, 0.0, t, -1.0, 0.0, 0.0,
+            0.0, 0.0, r[VR_m] * r[VR_h_g], r[VR_h_p], -c->l_r * t, -c->l_f, 0.0, 0.0,
+            ktf, 0.0, 0.0, 0.0, 0.0, 1.0, -1.0, 0.0,
+            0.0, ktr, 0.0, 0.0, -t, 0.0, 0.0, -1.0};
+        for (i = 0; i < NX * NX; i++)
+            A[i] = 0.0;
+        for (i = 0; i < NX * NU; i++)
+            B[i] = 0.0;
+        for (i = 0; i < 4; i++) {
+            A[NX * i + 4 + i] = 1.0;
+            for (j = 0; j < 4; j++) {
+                A[NX * (4 + i) + j] = -Mi[i] * K[4 * i + j];
+                A[NX * (4 + i) + 4 + j] = -Mi[i] * C[4 * i + j];
+            }
+            for (j = 0; j < NU; j++)
+                B[NU * (4 + i) + j] = Mi[i] * Bq[NU * i + j];
+        }
+    }
+}
+
+/* _zoh: (Ad, Bd) = blocks of expm([[A, B], [0, 0]] dt) */
+static void zoh(const Cache *c, int mode, double dt, double *ad, double *bd)
+{
+    enum { N = NX + NU };
+    double M[N * N], E[N * N];
+    int i, j;
+    for (i = 0; i < N; i++) {
+        for (j = 0; j < N; j++) {
+            double v = 0.0;
+            if (i < NX)
+                v = j < NX ? c->A[mode][NX * i + j] : c->B[mode][NU * i + j - NX];
+            M[N * i + j] = v * dt;
+        }
+    }
+    newt_expm(N, M, E); /* non-finite input gives NaN, caught as a non-finite output */
+    for (i = 0; i < NX; i++) {
+        for (j = 0; j < NX; j++)
+            ad[NX * i + j] = E[N * i + j];
+        for (j = 0; j < NU; j++)
+            bd[NU * i + j] = E[N * i + NX + j];
+    }
+}
+
+static const Slot *lookup(const Cache *c, double h, int mode)
+{
+    int k;
+    for (k = 0; k < N_SLOTS; k++)
+        if (c->slot[k].used && c->slot[k].h == h && c->slot[k].mode == mode)
+            return &c->slot[k];
+    return NULL;
+}
+
+/* Discretisation.matrices: cached (Ad, Bd) for step h (round-robin replacement) */
+static const Slot *matrices(NewtInstance *inst, Cache *c, double h, int mode)
+{
+    const Slot *hit = lookup(c, h, mode);
+    Slot *s;
+    if (hit)
+        return hit;
+    if (newt_check_positive(inst, "dt", h, "s", 0))
+        return NULL;
+    s = &c->slot[c->next];
+    c->next = (c->next + 1) % N_SLOTS;
+    s->h = h;
+    s->mode = mode;
+    s->used = 1;
+    zoh(c, mode, h, s->ad, s->bd);
+    return s;
+}
+
+/* an 8-term dot product summed as OpenBLAS's dgemv_t kernel does it for numpy's A @ x
+ * (x86-64, measured bit-identical): four lanes fma(a[j+4], x[j+4], a[j] x[j]), then
+ * (l0 + l2) + (l1 + l3) */
+static double dot8(const double *a, const double *x)
+{
+    double l0 = fma(a[4], x[4], a[0] * x[0]), l1 = fma(a[5], x[5], a[1] * x[1]);
+    double l2 = fma(a[6], x[6], a[2] * x[2]), l3 = fma(a[7], x[7], a[3] * x[3]);
+    return (l0 + l2) + (l1 + l3);
+}
+
+/* Ad @ x + Bd @ u */
+static void apply(const double *ad, const double *bd, const double *x, const double *u,
+                  double *out)
+{
+    int i;
+    for (i = 0; i < NX; i++)
+        out[i] = dot8(ad + NX * i, x) + dot8(bd + NU * i, u);
+}
+
+/* ---- unilateral tyres ---------------------------------------------------------------------- */
+
+/* Discretisation._u */
+static void inputs_for(const Cache *c, const double *in6, int mode, double *u)
+{
+    int k;
+    for (k = 0; k < 6; k++)
+        u[k] = in6[k];
+    u[6] = (mode & 1) ? c->N_f0 : 0.0;
+    u[7] = (mode & 2) ? c->N_r0 : 0.0;
+}
+
+/* Discretisation._mode: airborne while the gap y_u - y_g - N_t0/k_t > 0 (or = 0, rising) */
+static int mode_of(const Cache *c, const double *x, const double *in6)
+{
+    double gf, gr;
+    if (!c->lift_off)
+        return 0;
+    gf = x[2] - in6[0] - c->gap0[0];
+    gr = x[3] - in6[1] - c->gap0[1];
+    return ((gf > 0.0 || (gf == 0.0 && x[6] > 0.0)) ? 1 : 0) |
+           ((gr > 0.0 || (gr == 0.0 && x[7] > 0.0)) ? 2 : 0);
+}
+
+typedef struct {
+    const Cache *c;
+    const double *x, *in6; /* the state the flow starts from, the held inputs */
+    int mode, tyre;
+} Flow;
+
+/* Discretisation._flow (uncached in Python; a cached pair of the same step and mode is the
+ * same float matrices) */
+static void flow(const Flow *f, double tau, double *out)
+{
+    double ad[NX * NX], bd[NX * NU], u[NU];
+    const double *A = ad, *B = bd;
+    const Slot *hit;
+    int i;
+    if (tau <= 0.0) {
+        for (i = 0; i < NX; i++)
+            out[i] = f->x[i];
+        return;
+    }
+    hit = lookup(f->c, tau, f->mode);
+    if (hit) {
+        A = hit->ad;
+        B = hit->bd;
+    } else {
+        zoh(f->c, f->mode, tau, ad, bd);
+    }
+    inputs_for(f->c, f->in6, f->mode, u);
+    apply(A, B, f->x, u, out);
+}
+
+/* _substep's gap(tau, i, x, mode): > 0 once tyre i has switched */
+static double gap_of(const Flow *f, const double *y)
+{
+    int i = f->tyre;
+    double gp = y[2 + i] - f->in6[i] - f->c->gap0[i];
+    return (f->mode >> i & 1) ? -gp : gp;
+}
+
+static double gap(double tau, void *data)
+{
+    const Flow *f = (const Flow *)data;
+    double y[NX];
+    flow(f, tau, y);
+    return gap_of(f, y);
+}
+
+/* Discretisation._substep: x over h, contact switches located inside; 0, or -1 after
+ * newt_error */
+static int substep(NewtInstance *inst, Cache *c, double *x, const double *in6, double h)
+{
+    double t = 0.0, cur[NX], end[NX], u[NU];
+    int mode = mode_of(c, x, in6), k, i;
+    Flow f;
+    for (i = 0; i < NX; i++)
+        cur[i] = x[i];
+    f.c = c;
+    f.x = cur;
+    f.in6 = in6;
+    for (k = 0; k < MAX_SWITCHES; k++) {
+        double rem = h - t, tau = 0.0;
+        int tyre = -1;
+        f.mode = mode;
+        if (rem == h) {
+            const Slot *s = matrices(inst, c, rem, mode);
+            if (!s)
+                return -1;
+            inputs_for(c, in6, mode, u);
+            apply(s->ad, s->bd, cur, u, end);
+        } else {
+            flow(&f, rem, end);
+        }
+        if (mode_of(c, end, in6) == mode) {
+            for (i = 0; i < NX; i++)
+                x[i] = end[i];
+            return 0;
+        }
+        for (f.tyre = 0; f.tyre < 2; f.tyre++) {
+            int status;
+            double at, root;
+            char buf[32];
+            if (!(gap_of(&f, end) > 0.0))
+                continue;
+            root = newt_brentq(gap, &f, 0.0, rem, 1e-14, 4 * DBL_EPSILON, 100, &status, &at);
+            if (status == NEWT_BRENTQ_NAN) {
+                newt_error(inst, "The function value at x=%s is NaN; solver cannot continue.",
+                           newt_repr(at, buf));
+                return -1;
+            }
+            if (status == NEWT_BRENTQ_SIGNERR) {
+                newt_error(inst, "f(a) and f(b) must have different signs");
+                return -1;
+            }
+            if (status == NEWT_BRENTQ_CONVERR) {
+                newt_error(inst, "Failed to converge after 100 iterations.");
+                return -1;
+            }
+            if (tyre < 0 || root < tau) { /* min over (tau, i): the front tyre on a tie */
+                tau = root;
+                tyre = f.tyre;
+            }
+        }
+        if (tyre < 0) {
+            for (i = 0; i < NX; i++)
+                x[i] = end[i];
+            return 0;
+        }
+        flow(&f, tau, end);
+        for (i = 0; i < NX; i++)
+            cur[i] = end[i];
+        t += tau;
+        mode ^= 1 << tyre;
+        if (t >= h) {
+            for (i = 0; i < NX; i++)
+                x[i] = cur[i];
+            return 0;
+        }
+    }
+    newt_error(inst, "parameter 'tyre_lift_off' = True is invalid: more than %d contact "
+               "switches within %g s: chattering contact (reduce detect_dt)", MAX_SWITCHES, h);
+    return -1;
+}
+
+/* Discretisation.step */
+static int step(NewtInstance *inst, Cache *c, double *x, const double *in6, double dt)
+{
+    double q, n, h, k;
+    if (!c->lift_off) {
+        double u[NU], next[NX];
+        const Slot *s = matrices(inst, c, dt, 0);
+        int i;
+        if (!s)
+            return -1;
+        inputs_for(c, in6, 0, u);
+        apply(s->ad, s->bd, x, u, next);
+        for (i = 0; i < NX; i++)
+            x[i] = next[i];
+        return 0;
+    }
+    q = dt / DETECT_DT - 1e-9;
+    if (!(q <= MAX_SUBSTEPS)) {
+        char need[400]; /* up to 309 digits */
+        if (isfinite(q))
+            snprintf(need, sizeof need, "%.0f", ceil(q)); /* Python's int: exact digits */
+        else
+            newt_repr(q, need);
+        newt_error(inst, "a step of %g s needs %s contact-detection sub-steps of detect_dt = "
+                   "%g s; at most %d per step with tyre_lift_off (steps <= %g s)", dt, need,
+                   DETECT_DT, MAX_SUBSTEPS, MAX_SUBSTEPS * DETECT_DT);
+        return -1;
+    }
+    n = ceil(q);
+    if (n < 1.0)
+        n = 1.0;
+    h = dt / n;
+    for (k = 0.0; k < n; k += 1.0)
+        if (substep(inst, c, x, in6, h))
+            return -1;
+    return 0;
+}
+
+/* ---- eigenmodes ---------------------------------------------------------------------------- */
+
+/* share_i = M_i |q_i|^2 / sum (numpy: M |V[4:, k]|^2 / sum, V[4:, k] = lambda q) of the mode
+ * shape q, the null vector of lambda^2 M + lambda C + K (complete-pivoting elimination) */
+static void mode_shares(const double *A, const double *M, double re, double im,
+                        double *share)
+{
+    double qr[16], qi[16], vr[4], vi[4], sum = 0.0;
+    double lr = re * re - im * im, li = 2.0 * re * im; /* lambda^2 */
+    int col[4], i, j, k;
+    /* -(A[4+i][j] + lambda A[4+i][4+j]) M_i = K_ij + lambda C_ij; + lambda^2 M on the diagonal */
+    for (i = 0; i < 4; i++) {
+        col[i] = i;
+        for (j = 0; j < 4; j++) {
+            double kk = -A[NX * (4 + i) + j] * M[i], cc = -A[NX * (4 + i) + 4 + j] * M[i];
+            qr[4 * i + j] = kk + re * cc + (i == j ? lr * M[i] : 0.0);
+            qi[4 * i + j] = im * cc + (i == j ? li * M[i] : 0.0);
+        }
+    }
+    for (k = 0; k < 3; k++) {
+        int pi = k, pj = k;
+        double best = -1.0;
+        for (i = k; i < 4; i++)
+            for (j = k; j < 4; j++)
+                if (hypot(qr[4 * i + j], qi[4 * i + j]) > best) {
+                    best = hypot(qr[4 * i + j], qi[4 * i + j]);
+                    pi = i;
+                    pj = j;
+                }
+        for (j = 0; j < 4; j++) { /* rows k <-> pi */
+            double t = qr[4 * k + j], u = qi[4 * k + j];
+            qr[4 * k + j] = qr[4 * pi + j];
+            qi[4 * k + j] = qi[4 * pi + j];
+            qr[4 * pi + j] = t;
+            qi[4 * pi + j] = u;
+        }
+        for (i = 0; i < 4; i++) { /* columns k <-> pj */
+            double t = qr[4 * i + k], u = qi[4 * i + k];
+            qr[4 * i + k] = qr[4 * i + pj];
+            qi[4 * i + k] = qi[4 * i + pj];
+            qr[4 * i + pj] = t;
+            qi[4 * i + pj] = u;
+        }
+        j = col[k];
+        col[k] = col[pj];
+        col[pj] = j;
+        if (best == 0.0)
+            continue;
+        for (i = k + 1; i < 4; i++) {
+            double d = best * best, ar = qr[4 * i + k], ai = qi[4 * i + k];
+            double pr = qr[4 * k + k], pim = qi[4 * k + k];
+            double fr = (ar * pr + ai * pim) / d, fi = (ai * pr - ar * pim) / d;
+            for (j = k; j < 4; j++) {
+                double br = qr[4 * k + j], bi = qi[4 * k + j];
+                qr[4 * i + j] -= fr * br - fi * bi;
+                qi[4 * i + j] -= fr * bi + fi * br;
+            }
+        }
+    }
+    /* the last pivot is (numerically) zero: its unknown = 1, back-substitute */
+    vr[3] = 1.0;
+    vi[3] = 0.0;
+    for (k = 2; k >= 0; k--) {
+        double sr = 0.0, si = 0.0, pr = qr[4 * k + k], pim = qi[4 * k + k], d;
+        for (j = k + 1; j < 4; j++) {
+            sr += qr[4 * k + j] * vr[j] - qi[4 * k + j] * vi[j];
+            si += qr[4 * k + j] * vi[j] + qi[4 * k + j] * vr[j];
+        }
+        d = pr * pr + pim * pim;
+        if (d == 0.0) {
+            vr[k] = vi[k] = 0.0;
+            continue;
+        }
+        vr[k] = -(sr * pr + si * pim) / d;
+        vi[k] = -(si * pr - sr * pim) / d;
+    }
+    for (k = 0; k < 4; k++) {
+        double w = vr[k] * vr[k] + vi[k] * vi[k];
+        share[col[k]] = M[col[k]] * w;
+    }
+    for (k = 0; k < 4; k++)
+        sum += share[k];
+    for (k = 0; k < 4; k++)
+        share[k] /= sum;
+}
+
+/* half_vehicle.eigenmodes: (f, zeta) of the heave and pitch modes; 0, or -1 after newt_error */
+static int eigenmodes(NewtInstance *inst, const Cache *c, double *out)
+{
+    const double M[4] = {c->m_s, inst->r[VR_I_y], inst->r[VR_m_uf], inst->r[VR_m_ur]};
+    double wr[NX], wi[NX], ab[NX], share[4][4];
+    int order[NX], pairs[4], np = 0, i, j, k, body_p, body_h;
+    if (newt_eigvals(NX, c->A[0], wr, wi)) {
+        newt_error(inst, "the eigenvalues of the linear half-vehicle model did not converge");
+        return -1;
+    }
+    for (k = 0; k < NX; k++) { /* argsort by |lambda| (insertion: stable) */
+        ab[k] = hypot(wr[k], wi[k]);
+        for (i = k; i > 0 && ab[order[i - 1]] > ab[k]; i--)
+            order[i] = order[i - 1];
+        order[i] = k;
+    }
+    for (k = 0; k < NX; k++)
+        if (wi[order[k]] > 0.0)
+            pairs[np++] = order[k];
+    if (np < 4) { /* overdamped body mode(s): every other of the slowest real eigenvalues */
+        int reals[NX], nr = 0, want = 2 * (4 - np);
+        for (k = 0; k < NX; k++)
+            if (wi[order[k]] == 0.0)
+                reals[nr++] = order[k];
+        for (k = 0; k < want && k < nr; k += 2)
+            pairs[np++] = reals[k];
+        for (k = 1; k < np; k++) { /* sorted(..., key=abs): stable */
+            int v = pairs[k];
+            for (i = k; i > 0 && ab[pairs[i - 1]] > ab[v]; i--)
+                pairs[i] = pairs[i - 1];
+            pairs[i] = v;
+        }
+    }
+    if (np < 4) {
+        newt_error(inst, "list index out of range");
+        return -1;
+    }
+    for (k = 0; k < 4; k++)
+        mode_shares(c->A[0], M, wr[pairs[k]], wi[pairs[k]], share[k]);
+    body_p = share[1][1] > share[0][1] ? 1 : 0; /* max(): the first on a tie */
+    body_h = 1 - body_p;
+    for (j = 0; j < 2; j++) {
+        int p = pairs[j == 0 ? body_h : body_p];
+        double wn = hypot(wr[p], wi[p]), z = -wr[p] / wn;
+        out[2 * j] = wn / (2.0 * PI);
+        out[2 * j + 1] = z < 1.0 ? z : 1.0;
+    }
+    return 0;
+}
+
+/* ---- the contract -------------------------------------------------------------------------- */
+
+/* HalfVehicleParams.__post_init__ (the checks after the layer's min/max) */
+static int check_params(NewtInstance *inst, const double *r)
+{
+    static const char *const names[16] = {"m", "g", "x_g", "h_g", "b", "m_uf", "m_ur", "I_y",
+                                          "k_wf", "k_tf", "k_wr", "k_tr", "yA", "z_wr", "x_Pr",
+                                          "z_Pr"};
+    static const char *const units[16] = {"kg", "m/s2", "m", "m", "m", "kg", "kg", "kg.m2",
+                                          "N/m", "N/m", "N/m", "N/m", "m", "m", "m", "m"};
+    const int vrs[16] = {VR_m, VR_g, VR_x_g, VR_h_g, VR_b, VR_m_uf, VR_m_ur, VR_I_y, VR_k_wf,
+                         VR_k_tf, VR_k_wr, VR_k_tr, VR_yA, VR_z_wr, VR_x_Pr, VR_z_Pr};
+    double m = r[VR_m], b = r[VR_b], m_s, l_f;
+    int k;
+    for (k = 0; k < 16; k++)
+        if (newt_check_positive(inst, names[k], r[vrs[k]], units[k], 0))
+            return -1;
+    if (newt_check_positive(inst, "c_wf", r[VR_c_wf], "N.s/m", 1) ||
+        newt_check_positive(inst, "c_wr", r[VR_c_wr], "N.s/m", 1) ||
+        newt_check_finite(inst, "h_p", r[VR_h_p], "m"))
+        return -1;
+    if (!(0.0 < r[VR_x_g] && r[VR_x_g] < b))
+        return newt_param_error(inst, "x_g", r[VR_x_g], "m",
+                                "must lie strictly between 0 and b = %g m", b);
+    if (!(0.0 < r[VR_x_Pr] && r[VR_x_Pr] < b))
+        return newt_param_error(inst, "x_Pr", r[VR_x_Pr], "m", "must lie between the axles "
+                                "(0 < x_Pr < b = %g m): the IC of the rear swing arm", b);
+    if (r[VR_m_uf] + r[VR_m_ur] >= m)
+        return newt_param_error(inst, "m_uf", r[VR_m_uf], "kg", "m_uf + m_ur = %g kg must be "
+                                "< m = %g kg (a sprung mass must remain)",
+                                r[VR_m_uf] + r[VR_m_ur], m);
+    m_s = m - r[VR_m_uf] - r[VR_m_ur];
+    l_f = (m * r[VR_x_g] - r[VR_m_ur] * b) / m_s;
+    if (!(0.0 < l_f && l_f < b))
+        return newt_param_error(inst, "x_g", r[VR_x_g], "m", "puts the sprung CoG at l_f = "
+                                "%g m, outside the wheelbase b = %g m", l_f, b);
+    return 0;
+}
+
+int model_build(NewtInstance *inst)
+{
+    double *r = inst->r, modes[4], m;
+    Cache *c;
+    int k;
+
+    if (check_params(inst, r))
+        return -1;
+    if (!inst->cache) {
+        inst->cache = calloc(1, sizeof(Cache));
+        if (!inst->cache) {
+            newt_error(inst, "out of memory");
+            return -1;
+        }
+    }
+    c = (Cache *)inst->cache;
+    m = r[VR_m];
+    /* geometry(p) */
+    c->m_s = m - r[VR_m_uf] - r[VR_m_ur];
+    c->l_f = (m * r[VR_x_g] - r[VR_m_ur] * r[VR_b]) / c->m_s;
+    c->l_r = r[VR_b] - c->l_f;
+    c->h_s = (m * r[VR_h_g] - r[VR_m_uf] * r[VR_yA] - r[VR_m_ur] * r[VR_z_wr]) / c->m_s;
+    c->N_r0 = m * r[VR_g] * r[VR_x_g] / r[VR_b];
+    c->N_f0 = m * r[VR_g] - c->N_r0;
+    c->tan_xi_R = r[VR_z_Pr] / (r[VR_b] - r[VR_x_Pr]);
+    c->k_wf = r[VR_k_wf];
+    c->c_wf = r[VR_c_wf];
+    c->k_tf = r[VR_k_tf];
+    c->k_wr = r[VR_k_wr];
+    c->c_wr = r[VR_c_wr];
+    c->k_tr = r[VR_k_tr];
+    c->lift_off = inst->i[VR_tyre_lift_off] != 0;
+    c->gap0[0] = c->N_f0 / c->k_tf;
+    c->gap0[1] = c->N_r0 / c->k_tr;
+    for (k = 0; k < 4; k++)
+        state_space(c, r, k, c->A[k], c->B[k]);
+    for (k = 0; k < N_SLOTS; k++)
+        c->slot[k].used = 0;
+    c->next = 0;
+    if (!matrices(inst, c, DEFAULT_STEP, 0)) /* the default-step matrices now, not in a step */
+        return -1;
+    if (eigenmodes(inst, c, modes))
+        return -1;
+    r[VR_m_s] = c->m_s;
+    r[VR_l_f] = c->l_f;
+    r[VR_h_s] = c->h_s;
+    r[VR_N_f0] = c->N_f0;
+    r[VR_N_r0] = c->N_r0;
+    r[VR_tan_xi_R] = c->tan_xi_R;
+    r[VR_ALR] = r[VR_BR_rear] * c->tan_xi_R * r[VR_b] / r[VR_h_g]; /* eq. 6.1 */
+    r[VR_f_heave] = modes[0];
+    r[VR_zeta_heave] = modes[1];
+    r[VR_f_pitch] = modes[2];
+    r[VR_zeta_pitch] = modes[3];
+    return 0;
+}
+
+void model_initial_state(NewtInstance *inst)
+{
+    State *st = (State *)inst->state;
+    int k;
+    for (k = 0; k < NX; k++)
+        st->x[k] = 0.0; /* static equilibrium */
+    st->h = DEFAULT_STEP;
+}
+
+static void held_inputs(const double *r, double *in6)
+{
+    in6[0] = r[VR_y_gf];
+    in6[1] = r[VR_y_gr];
+    in6[2] = r[VR_a];
+    in6[3] = r[VR_F_D];
+    in6[4] = r[VR_F_r];
+    in6[5] = r[VR_F_link_f];
+}
+
+int model_advance(NewtInstance *inst, double t, double h)
+{
+    State *st = (State *)inst->state;
+    double in6[6];
+    (void)t;
+    if (h != st->h) {
+        /* A master that forms the step as a difference of float times passes e.g.
+         * 0.010000000000000009 for 0.01: use the matrices of the step it means. */
+        if (fabs(h - st->h) <= 1e-9 * st->h)
+            h = st->h;
+        else
+            st->h = h;
+    }
+    held_inputs(inst->r, in6);
+    return step(inst, (Cache *)inst->cache, st->x, in6, h);
+}
+
+/* half_vehicle.outputs with the Discretisation's tyre model */
+int model_evaluate(NewtInstance *inst)
+{
+    const State *st = (const State *)inst->state;
+    const Cache *c = (const Cache *)inst->cache;
+    const double *x = st->x;
+    double *r = inst->r;
+    double y_vf = x[0] + c->l_f * x[1], y_vr = x[0] - c->l_r * x[1];
+    double wt_f = y_vf - x[2], wt_r = y_vr - x[3];
+    double F_tf = c->k_tf * (x[2] - r[VR_y_gf]), F_tr = c->k_tr * (x[3] - r[VR_y_gr]);
+    double N_f, N_r;
+    int k;
+    static const int states[NX] = {VR_y_s, VR_theta, VR_y_uf, VR_y_ur, VR_z_s, VR_omega,
+                                   VR_z_uf, VR_z_ur};
+    if (c->lift_off && F_tf > c->N_f0)
+        F_tf = c->N_f0; /* airborne: total tyre load 0 */
+    if (c->lift_off && F_tr > c->N_r0)
+        F_tr = c->N_r0;
+    N_f = c->N_f0 - F_tf;
+    N_r = c->N_r0 - F_tr;
+    for (k = 0; k < NX; k++)
+        r[states[k]] = x[k];
+    r[VR_y_vf] = y_vf;
+    r[VR_y_vr] = y_vr;
+    r[VR_wheel_travel_f] = wt_f;
+    r[VR_wheel_travel_r] = wt_r;
+    r[VR_F_wf] = c->k_wf * wt_f;
+    r[VR_F_cf] = c->c_wf * (x[4] + c->l_f * x[5] - x[6]);
+    r[VR_F_wr] = c->k_wr * wt_r;
+    r[VR_F_cr] = c->c_wr * (x[4] - c->l_r * x[5] - x[7]);
+    r[VR_F_tf] = F_tf;
+    r[VR_F_tr] = F_tr;
+    r[VR_N_f] = N_f;
+    r[VR_N_r] = N_r;
+    r[VR_dN_f] = N_f - c->N_f0;
+    r[VR_dN_r] = N_r - c->N_r0;
+    r[VR_dN_link_r] = r[VR_F_r] * c->tan_xi_R;
+    inst->i[VR_contact_f] = c->lift_off ? N_f > 0.0
+                                        : (c->N_f0 - c->k_tf * (x[2] - r[VR_y_gf]) > 0.0);
+    inst->i[VR_contact_r] = c->lift_off ? N_r > 0.0
+                                        : (c->N_r0 - c->k_tr * (x[3] - r[VR_y_gr]) > 0.0);
+    return 0;
+}
+
+void model_free_cache(NewtInstance *inst)
+{
+    free(inst->cache);
+    inst->cache = NULL;
+}
