@@ -34,7 +34,8 @@ from newt_fmu_torque_profile import TorqueProfile
 from newt_physics import parameters as P
 
 __all__ = ["DIR", "SSD_NAME", "BODY", "REAR_ROAD", "COMPONENTS", "CONNECTIONS", "SETS",
-           "component_parameters", "ssd_text", "generated_files", "default_ssp", "pack"]
+           "component_parameters", "ssd_text", "generated_files", "default_ssp", "native_ssp",
+           "fmu_names", "pack"]
 
 DIR = SSD_NAME = "NewtHalfVehicle"
 BODY = "HalfVehicleBody"
@@ -130,6 +131,16 @@ def default_ssp(build: str | Path | None = None) -> Path:
     return Path(build if build is not None else paths.build_dir()) / "ssp" / f"{SSD_NAME}.ssp"
 
 
+def native_ssp(build: str | Path | None = None) -> Path:
+    """``BUILD/ssp/NewtHalfVehicle-native.ssp``: the same system over the native twins."""
+    return default_ssp(build).with_name(f"{SSD_NAME}-native.ssp")
+
+
+def fmu_names() -> list[str]:
+    """The FMUs of the variant (RoadProfile once: both road components use it)."""
+    return sorted({cls.__name__ for cls in CLASSES.values()})
+
+
 def pack(fmu_paths: Mapping[str, str | Path], out: str | Path | None = None,
          ssp_dir: str | Path | None = None) -> Path:
     """Write ``NewtHalfVehicle.ssp``: the SSD, ``resources/<FMU>.fmu`` (RoadProfile once, used
@@ -137,7 +148,7 @@ def pack(fmu_paths: Mapping[str, str | Path], out: str | Path | None = None,
     Raises as ``ssp_pack.pack_ssp``."""
     ssp_dir, committed = ssp_pack._sources(ssp_dir)
     vdir = ssp_dir / DIR
-    fmus = sorted({cls.__name__ for cls in CLASSES.values()})
+    fmus = fmu_names()
     res = [(f"resources/{n}.ssv", vdir / f"{n}.ssv") for n in SETS]
     res += [(f"resources/{BOUND_SET}/{c}.ssv", vdir / BOUND_SET / f"{c}.ssv") for c in COMPONENTS]
     ssd = vdir / "SystemStructure.ssd"

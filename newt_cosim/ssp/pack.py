@@ -130,7 +130,8 @@ def pack_all(fmu_paths: Mapping[str, str | Path], build: str | Path | None = Non
              native_paths: Mapping[str, str | Path] | None = None) -> list[Path]:
     """The SSPs into ``BUILD/ssp/`` from the checkout's ``ssp/``: the Newt system, its native
     twin (the same SSD over ``native_paths``, if every component has one), and the variants
-    whose extra FMU was built (GyroStabilizer, HalfVehicleBody); return the archive paths."""
+    whose extra FMU was built (GyroStabilizer, HalfVehicleBody; NewtHalfVehicle also over the
+    native twins if every one of its FMUs has one); return the archive paths."""
     build = Path(build) if build is not None else paths.build_dir()
     out = [pack_ssp(fmu_paths, default_ssp(build))]
     if native_paths and all(c in native_paths for c in generate.COMPONENTS):
@@ -141,6 +142,8 @@ def pack_all(fmu_paths: Mapping[str, str | Path], build: str | Path | None = Non
 
     if ssp_half.BODY in fmu_paths:
         out.append(ssp_half.pack(fmu_paths, ssp_half.default_ssp(build)))
+    if native_paths and all(n in native_paths for n in ssp_half.fmu_names()):
+        out.append(ssp_half.pack(native_paths, ssp_half.native_ssp(build)))
     return out
 
 
