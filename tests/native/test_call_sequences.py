@@ -659,9 +659,9 @@ def test_random_call_sequences(fmu_set, name, request, workers, tmp_path_factory
 
 @pytest.mark.parametrize("fmu_set,name", _cases())
 def test_a_huge_step_returns_within_seconds(fmu_set, name, request, workers, tmp_path_factory):
-    """fmi2DoStep(0, 1e9) right after initialisation (QuarterCar with tyre_lift_off and the
-    wheel on a 5 cm step, so the tyre leaves the road) returns, whatever its status, within
-    CALL_LIMIT s: the work of one step is bounded."""
+    """fmi2DoStep(0, 1e9) right after initialisation (QuarterCar and HalfVehicleBody with
+    tyre_lift_off and the (front) wheel on a 5 cm step, so the tyre leaves the road) returns,
+    whatever its status, within CALL_LIMIT s: the work of one step is bounded."""
 
     fixture, oracle, _ = SETS[fmu_set]
     fmus = request.getfixturevalue(fixture)
@@ -670,9 +670,10 @@ def test_a_huge_step_returns_within_seconds(fmu_set, name, request, workers, tmp
     root = Path(extract(str(fmus[name]), str(tmp_path_factory.mktemp(f"huge_{name}"))))
     vr = {v.name: v.valueReference for v in read_model_description(str(root)).modelVariables}
     ops = [["instantiate", "ok", True, True, True, False, False]]
-    if "tyre_lift_off" in vr:
+    if "tyre_lift_off" in vr:  # the road input: QuarterCar's y_g, HalfVehicleBody's y_gf
+        road = vr["y_g"] if "y_g" in vr else vr["y_gf"]
         ops += [["set", "Boolean", [vr["tyre_lift_off"]], [1]],
-                ["set", "Real", [vr["y_g"]], [0.05]]]
+                ["set", "Real", [road], [0.05]]]
     ops += [["boot"], ["step", "now", 1e9, False]]
     worker = Worker(root, oracle)
     try:

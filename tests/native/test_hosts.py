@@ -34,7 +34,8 @@ HELD = 1000                # instances held at once for the per-instance figure
 # every model's valid range, large enough that each output moves.
 INPUT_AMP = {"y_g": 0.01, "F_v": 200.0, "F_u": 50.0, "T_f": 300.0, "T_r": 150.0, "psi": 0.02,
              "wheel_travel": 0.03, "F_f": 800.0, "dN_f": 400.0, "x": 0.5,
-             "v": 5.0, "a": 1.0, "y_v": 0.01, "z_v": 0.01, "M_dist": 10.0, "F_lat": 50.0}
+             "v": 5.0, "a": 1.0, "y_v": 0.01, "z_v": 0.01, "M_dist": 10.0, "F_lat": 50.0,
+             "y_gf": 0.01, "y_gr": 0.01, "F_D": 50.0, "F_r": 300.0, "F_link_f": 100.0}
 INPUT_BASE = {"x": 1.0, "v": 10.0}
 
 
