@@ -4,7 +4,8 @@
 exit (no ``os._exit``): 100 processes, 0 crashes (the PythonFMU set's exit teardown is the
 reason for this test: docs/native_hosts.md). (d) libcosim runs the native SSP, packed with
 ``newt_cosim.ssp.pack.pack_ssp``, with no value set through its API: every Real output equals
-our master's run of the same SSP within 1e-9 of the signal's range. (e) FMPy's ``simulate_ssp``
+our master's run of the same SSP within 1e-9 of the signal's range; so does the native
+half-vehicle SSP (issue #15, ``newt_cosim.ssp.half.pack``). (e) FMPy's ``simulate_ssp``
 runs it with the two shims of ``newt_cosim.bench.runners.fmpy_shims`` (both still needed:
 checked here) and agrees with our master within 1e-9 of range.
 """
@@ -139,6 +140,30 @@ def test_libcosim_runs_the_native_ssp_as_our_master(native_ssp, ours_native):
     np.testing.assert_allclose(times, ours_native.time[:len(times)], rtol=0, atol=1e-9)
     worst = _agreement(ours_native, lib, "libcosim")
     print("libcosim vs our master on the native SSP, worst |diff|/range:",
+          max(worst.items(), key=lambda kv: kv[1]))
+
+
+def test_libcosim_runs_the_native_half_vehicle_ssp_as_our_master(native_fmus, tmp_path_factory):
+    """NewtHalfVehicle over the native twins (issue #15), its DefaultExperiment at 1 ms: every
+    Real output of every component within 1e-9 of its range under libcosim and our master."""
+    from newt_cosim.ssp import half
+    from orchestrator import simulate
+
+    missing = set(half.fmu_names()) - set(native_fmus)
+    if missing:
+        pytest.skip(f"no native twin of {sorted(missing)} yet")
+    ssp = half.pack(native_fmus, tmp_path_factory.mktemp("native_half") /
+                    "NewtHalfVehicleNative.ssp")
+    ours = simulate(ssp, step=H, algorithm="jacobi", extrapolation=0, progress=False)
+    outputs = {f"{c}.{name}" for c, variables in half.COMPONENTS.items()
+               for name, causality, vtype, _ in variables
+               if causality == "output" and vtype == "Real"}
+    stop = float(ours.time[-1])
+    times, lib = _libcosim(ssp, stop, set(ours.names) & outputs)
+    assert len(lib) == len(outputs) and len(times) >= int(round(stop / H))
+    np.testing.assert_allclose(times, ours.time[:len(times)], rtol=0, atol=1e-9)
+    worst = _agreement(ours, lib, "libcosim")
+    print("libcosim vs our master on the native half-vehicle SSP, worst |diff|/range:",
           max(worst.items(), key=lambda kv: kv[1]))
 
 
