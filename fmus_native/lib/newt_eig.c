@@ -251,3 +251,78 @@ int newt_eigvals(int n, const double *a_in, double *wr, double *wi)
     }
     return 0;
 }
+
+static void swap(double *x, double *y)
+{
+    double t = *x;
+    *x = *y;
+    *y = t;
+}
+
+void newt_null_vector(int n, double *ar, double *ai, double *vr, double *vi)
+{
+    int col[NMAX], i, j, k;
+    for (i = 0; i < n; i++)
+        col[i] = i;
+    for (k = 0; k < n - 1; k++) {
+        int pi = k, pj = k;
+        double best = -1.0;
+        for (i = k; i < n; i++) {
+            for (j = k; j < n; j++) {
+                double v = hypot(ar[n * i + j], ai[n * i + j]);
+                if (v > best) {
+                    best = v;
+                    pi = i;
+                    pj = j;
+                }
+            }
+        }
+        for (j = 0; j < n; j++) { /* rows k <-> pi */
+            swap(&ar[n * k + j], &ar[n * pi + j]);
+            swap(&ai[n * k + j], &ai[n * pi + j]);
+        }
+        for (i = 0; i < n; i++) { /* columns k <-> pj */
+            swap(&ar[n * i + k], &ar[n * i + pj]);
+            swap(&ai[n * i + k], &ai[n * i + pj]);
+        }
+        j = col[k];
+        col[k] = col[pj];
+        col[pj] = j;
+        if (best == 0.0)
+            continue;
+        for (i = k + 1; i < n; i++) {
+            double d = best * best, xr = ar[n * i + k], xi = ai[n * i + k];
+            double pr = ar[n * k + k], pim = ai[n * k + k];
+            double fr = (xr * pr + xi * pim) / d, fi = (xi * pr - xr * pim) / d;
+            for (j = k; j < n; j++) {
+                double br = ar[n * k + j], bi = ai[n * k + j];
+                ar[n * i + j] -= fr * br - fi * bi;
+                ai[n * i + j] -= fr * bi + fi * br;
+            }
+        }
+    }
+    /* in pivot order, then scattered back to the original unknowns */
+    {
+        double ur[NMAX], ui[NMAX];
+        ur[n - 1] = 1.0;
+        ui[n - 1] = 0.0;
+        for (k = n - 2; k >= 0; k--) {
+            double sr = 0.0, si = 0.0, pr = ar[n * k + k], pim = ai[n * k + k], d;
+            for (j = k + 1; j < n; j++) {
+                sr += ar[n * k + j] * ur[j] - ai[n * k + j] * ui[j];
+                si += ar[n * k + j] * ui[j] + ai[n * k + j] * ur[j];
+            }
+            d = pr * pr + pim * pim;
+            if (d == 0.0) {
+                ur[k] = ui[k] = 0.0;
+                continue;
+            }
+            ur[k] = -(sr * pr + si * pim) / d;
+            ui[k] = -(si * pr - sr * pim) / d;
+        }
+        for (k = 0; k < n; k++) {
+            vr[col[k]] = ur[k];
+            vi[col[k]] = ui[k];
+        }
+    }
+}

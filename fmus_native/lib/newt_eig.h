@@ -2,7 +2,8 @@
  * are, to rounding): balancing by powers of 2 (Parlett & Reinsch), reduction to upper
  * Hessenberg form by stabilised elementary similarity transformations, and the Francis
  * double-shift QR algorithm (EISPACK balanc/elmhes/hqr). Eigenvectors are not computed: a
- * model that needs one solves its own (smaller) singular system for it. */
+ * model that needs one solves its own (often smaller) singular system for it with
+ * newt_null_vector (e.g. a mode shape from lambda^2 M + lambda C + K). */
 #ifndef NEWT_EIG_H
 #define NEWT_EIG_H
 
@@ -14,5 +15,10 @@
  * ones. Returns 0, or -1 if n is out of range, a is not finite or the QR iteration does not
  * converge in 30 iterations per eigenvalue (then wr and wi are NaN). */
 int newt_eigvals(int n, const double *a, double *wr, double *wi);
+
+/* A null vector v = vr + i vi of the singular complex n x n matrix ar + i ai (row-major,
+ * destroyed) by Gaussian elimination with complete pivoting: the unknown of the last pivot
+ * (numerically zero) is 1, the others by back-substitution (any scale: callers normalise). */
+void newt_null_vector(int n, double *ar, double *ai, double *vr, double *vi);
 
 #endif

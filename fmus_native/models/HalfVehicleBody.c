@@ -368,85 +368,24 @@ static int step(NewtInstance *inst, Cache *c, double *x, const double *in6, doub
 /* ---- eigenmodes ---------------------------------------------------------------------------- */
 
 /* share_i = M_i |q_i|^2 / sum (numpy: M |V[4:, k]|^2 / sum, V[4:, k] = lambda q) of the mode
- * shape q, the null vector of lambda^2 M + lambda C + K (complete-pivoting elimination) */
+ * shape q, the null vector of lambda^2 M + lambda C + K */
 static void mode_shares(const double *A, const double *M, double re, double im,
                         double *share)
 {
     double qr[16], qi[16], vr[4], vi[4], sum = 0.0;
     double lr = re * re - im * im, li = 2.0 * re * im; /* lambda^2 */
-    int col[4], i, j, k;
+    int i, j, k;
     /* -(A[4+i][j] + lambda A[4+i][4+j]) M_i = K_ij + lambda C_ij; + lambda^2 M on the diagonal */
     for (i = 0; i < 4; i++) {
-        col[i] = i;
         for (j = 0; j < 4; j++) {
             double kk = -A[NX * (4 + i) + j] * M[i], cc = -A[NX * (4 + i) + 4 + j] * M[i];
             qr[4 * i + j] = kk + re * cc + (i == j ? lr * M[i] : 0.0);
             qi[4 * i + j] = im * cc + (i == j ? li * M[i] : 0.0);
         }
     }
-    for (k = 0; k < 3; k++) {
-        int pi = k, pj = k;
-        double best = -1.0;
-        for (i = k; i < 4; i++)
-            for (j = k; j < 4; j++)
-                if (hypot(qr[4 * i + j], qi[4 * i + j]) > best) {
-                    best = hypot(qr[4 * i + j], qi[4 * i + j]);
-                    pi = i;
-                    pj = j;
-                }
-        for (j = 0; j < 4; j++) { /* rows k <-> pi */
-            double t = qr[4 * k + j], u = qi[4 * k + j];
-            qr[4 * k + j] = qr[4 * pi + j];
-            qi[4 * k + j] = qi[4 * pi + j];
-            qr[4 * pi + j] = t;
-            qi[4 * pi + j] = u;
-        }
-        for (i = 0; i < 4; i++) { /* columns k <-> pj */
-            double t = qr[4 * i + k], u = qi[4 * i + k];
-            qr[4 * i + k] = qr[4 * i + pj];
-            qi[4 * i + k] = qi[4 * i + pj];
-            qr[4 * i + pj] = t;
-            qi[4 * i + pj] = u;
-        }
-        j = col[k];
-        col[k] = col[pj];
-        col[pj] = j;
-        if (best == 0.0)
-            continue;
-        for (i = k + 1; i < 4; i++) {
-            double d = best * best, ar = qr[4 * i + k], ai = qi[4 * i + k];
-            double pr = qr[4 * k + k], pim = qi[4 * k + k];
-            double fr = (ar * pr + ai * pim) / d, fi = (ai * pr - ar * pim) / d;
-            for (j = k; j < 4; j++) {
-                double br = qr[4 * k + j], bi = qi[4 * k + j];
-                qr[4 * i + j] -= fr * br - fi * bi;
-                qi[4 * i + j] -= fr * bi + fi * br;
-            }
-        }
-    }
-    /* the last pivot is (numerically) zero: its unknown = 1, back-substitute */
-    vr[3] = 1.0;
-    vi[3] = 0.0;
-    for (k = 2; k >= 0; k--) {
-        double sr = 0.0, si = 0.0, pr = qr[4 * k + k], pim = qi[4 * k + k], d;
-        for (j = k + 1; j < 4; j++) {
-            sr += qr[4 * k + j] * vr[j] - qi[4 * k + j] * vi[j];
-            si += qr[4 * k + j] * vi[j] + qi[4 * k + j] * vr[j];
-        }
-        d = pr * pr + pim * pim;
-        if (d == 0.0) {
-            vr[k] = vi[k] = 0.0;
-            continue;
-        }
-        vr[k] = -(sr * pr + si * pim) / d;
-        vi[k] = -(si * pr - sr * pim) / d;
-    }
-    for (k = 0; k < 4; k++) {
-        double w = vr[k] * vr[k] + vi[k] * vi[k];
-        share[col[k]] = M[col[k]] * w;
-    }
+    newt_null_vector(4, qr, qi, vr, vi);
     for (k = 0; k < 4; k++)
-        sum += share[k];
+        sum += share[k] = M[k] * (vr[k] * vr[k] + vi[k] * vi[k]);
     for (k = 0; k < 4; k++)
         share[k] /= sum;
 }

@@ -291,6 +291,7 @@ def newt_eig(tmp_path_factory):
     lib = ctypes.CDLL(str(so))
     dp = ctypes.POINTER(ctypes.c_double)
     lib.newt_eigvals.argtypes = [ctypes.c_int, dp, dp, dp]
+    lib.newt_null_vector.argtypes = [ctypes.c_int, dp, dp, dp, dp]
 
     def eigvals(a):
         a = np.ascontiguousarray(a, dtype=float)
@@ -298,6 +299,15 @@ def newt_eig(tmp_path_factory):
         status = lib.newt_eigvals(a.shape[0], a.ctypes.data_as(dp), wr.ctypes.data_as(dp),
                                   wi.ctypes.data_as(dp))
         return status, wr + 1j * wi
+
+    def null_vector(a):
+        ar, ai = np.ascontiguousarray(a.real), np.ascontiguousarray(a.imag)
+        vr, vi = np.empty(a.shape[0]), np.empty(a.shape[0])
+        lib.newt_null_vector(a.shape[0], ar.ctypes.data_as(dp), ai.ctypes.data_as(dp),
+                             vr.ctypes.data_as(dp), vi.ctypes.data_as(dp))
+        return vr + 1j * vi
+
+    eigvals.null_vector = null_vector
     return eigvals
 
 
@@ -324,3 +334,18 @@ def test_eigvals_match_numpy(newt_eig):
     print("\nnewt_eigvals vs numpy.linalg.eigvals, max |diff| / |lambda|:", worst)
     assert worst["half vehicle"] <= 1e-13 and worst["random"] <= 1e-10, worst
     assert newt_eig(np.array([[1.0, math.nan], [0.0, 1.0]]))[0] == -1
+
+
+def test_null_vector_of_singular_complex_matrices(newt_eig):
+    """newt_null_vector (the mode shapes behind the heave/pitch classification): B - lambda I
+    for an eigenvalue lambda of a random complex B, |S v| <= 1e-12 |S| |v|."""
+    rng = np.random.default_rng(16)
+    worst = 0.0
+    for n in (2, 3, 4, 8):
+        for _ in range(20):
+            b = rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))
+            s = b - np.linalg.eigvals(b)[rng.integers(n)] * np.eye(n)
+            v = newt_eig.null_vector(s.copy())
+            worst = max(worst, float(np.linalg.norm(s @ v) / np.linalg.norm(s)
+                                     / np.linalg.norm(v)))
+    assert worst <= 1e-12, worst
