@@ -6,8 +6,10 @@ them; their messages always name the offending parameter (or travel) and value.
 
 from __future__ import annotations
 
-__all__ = ["ParameterError", "GeometryError", "WorkLimitError", "check_positive", "check_finite",
-           "check_range"]
+import math
+
+__all__ = ["ParameterError", "GeometryError", "WorkLimitError", "lift_off_substeps",
+           "check_positive", "check_finite", "check_range"]
 
 
 class ParameterError(ValueError):
@@ -33,6 +35,19 @@ class GeometryError(ValueError):
 class WorkLimitError(ValueError):
     """One step would need more work than a step may take (the bound keeps every FMU call short);
     the message names the step and the limit. Shorter steps work."""
+
+
+def lift_off_substeps(dt: float, detect_dt: float, max_substeps: int) -> int:
+    """Number of contact-detection sub-steps of at most ``detect_dt`` for a lift-off step of
+    ``dt``; :class:`WorkLimitError` beyond ``max_substeps`` (NaN too)."""
+    ratio = dt / detect_dt - 1e-9
+    if not ratio <= max_substeps:
+        raise WorkLimitError(
+            f"a step of {dt:g} s needs {math.ceil(ratio) if math.isfinite(ratio) else ratio} "
+            f"contact-detection sub-steps of detect_dt = {detect_dt:g} s; at most "
+            f"{max_substeps} per step with tyre_lift_off (steps <= "
+            f"{max_substeps * detect_dt:g} s)")
+    return max(1, math.ceil(ratio))
 
 
 def check_finite(name: str, value, unit: str = "") -> float:

@@ -50,7 +50,7 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from .errors import ParameterError, check_finite, check_positive
+from .errors import ParameterError, check_finite, check_positive, lift_off_substeps
 
 __all__ = [
     "HalfVehicleParams",
@@ -332,8 +332,12 @@ class Discretisation:
 
     ``(Ad, Bd)`` per step size and contact mode come from one matrix exponential and are cached.
     With lift-off, steps are split into sub-steps no longer than ``detect_dt``; a contact change
-    inside one is located by root finding on the exact flow (as ``quarter_car``).
+    inside one is located by root finding on the exact flow (as ``quarter_car``). A lift-off
+    step needing more than ``MAX_SUBSTEPS`` sub-steps raises :class:`WorkLimitError` (every FMU
+    call stays short; the native twin has the same bound and message).
     """
+
+    MAX_SUBSTEPS = 100_000   # as quarter_car.Discretisation
 
     def __init__(self, p: HalfVehicleParams, dt: float = 1e-3, tyre_lift_off: bool = False,
                  detect_dt: float = 1e-3):
@@ -379,7 +383,7 @@ class Discretisation:
         if not self.tyre_lift_off:
             Ad, Bd = self.matrices(dt)
             return Ad @ x + Bd @ self._u(inputs, (False, False))
-        n = max(1, math.ceil(dt / self.detect_dt - 1e-9))
+        n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
         h = dt / n
         for _ in range(n):
             x = self._substep(x, inputs, h)

@@ -27,7 +27,13 @@ from typing import Callable, Mapping, NamedTuple
 
 import numpy as np
 
-from .errors import ParameterError, WorkLimitError, check_finite, check_positive
+from .errors import (
+    ParameterError,
+    WorkLimitError,
+    check_finite,
+    check_positive,
+    lift_off_substeps,
+)
 
 __all__ = [
     "QuarterCarParams",
@@ -381,14 +387,7 @@ class Discretisation:
         return gap < 0.0 or (gap == 0.0 and state[3] <= 0.0)
 
     def _step_lift_off(self, s, y_g, F_v, F_u, dt):
-        ratio = dt / self.detect_dt - 1e-9
-        if not ratio <= self.MAX_SUBSTEPS:  # NaN too
-            raise WorkLimitError(
-                f"a step of {dt:g} s needs {math.ceil(ratio) if math.isfinite(ratio) else ratio} "
-                f"contact-detection sub-steps of detect_dt = {self.detect_dt:g} s; at most "
-                f"{self.MAX_SUBSTEPS} per step with tyre_lift_off (steps <= "
-                f"{self.MAX_SUBSTEPS * self.detect_dt:g} s)")
-        n = max(1, math.ceil(ratio))
+        n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
         h = dt / n
         airborne = not self.contact(s, y_g)
         resolves = switches = 0

@@ -228,17 +228,26 @@ def test_bouncing_wheel_same_refusal(dirs):
 
 
 def test_a_long_lift_off_step_is_refused_not_looped(dirs):
-    """The native twin bounds one step's work (10^5 sub-steps of 1 ms); the Python twin has no
-    such bound (it would take hours): only the native side is driven."""
+    """Both twins bound one step's work (10^5 sub-steps of 1 ms) with the same message; the
+    Python twin's bound is checked on its physics (before it, such a step took hours)."""
+    from newt_physics import half_vehicle as hv
+    from newt_physics.errors import WorkLimitError
+
+    want = ("a step of 1e+06 s needs 1000000000 contact-detection sub-steps of "
+            "detect_dt = 0.001 s; at most 100000 per step with tyre_lift_off "
+            "(steps <= 100 s)")
     tw = FullTwin(dirs[0])
     try:
         assert tw.init(tyre_lift_off=True) is None
         r = tw.step(1e6, y_gf=0.05)
-        assert r == ("a step of 1e+06 s needs 1000000000 contact-detection sub-steps of "
-                     "detect_dt = 0.001 s; at most 100000 per step with tyre_lift_off "
-                     "(steps <= 100 s)"), r
+        assert r == want, r
     finally:
         tw.close()
+    d = hv.Discretisation(hv.HalfVehicleParams.from_mapping(parameter_set("half-vehicle")),
+                          tyre_lift_off=True)
+    with pytest.raises(WorkLimitError) as ei:
+        d.step(np.zeros(len(hv.STATE_NAMES)), (0.05, 0.0, 0.0, 0.0, 0.0, 0.0), 1e6)
+    assert str(ei.value) == want
 
 
 def test_fmu_state_round_trip_bitwise(dirs):
