@@ -23,10 +23,7 @@ from pathlib import Path
 from newt_cosim import paths
 from newt_cosim import scenario as _scenario
 from newt_cosim.results import read_results
-
-# --tolerance: a macro step never spans the pothole (0.5 m, 18 ms at 100 kph), so at least one
-# sample falls in it and the error control sees it
-ADAPTIVE_MAX_STEP = 0.010
+from newt_cosim.scenario import ADAPTIVE_MAX_STEP
 
 __all__ = ["add_parser", "ensure_ssp", "read_results", "run_main", "reference_main"]
 

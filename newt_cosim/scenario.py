@@ -31,9 +31,15 @@ from newt_fmu_torque_profile import DEFAULT_TABLE
 from newt_physics import longitudinal, manoeuvre
 from newt_physics.parameters import VEHICLE, parameter_set
 
-__all__ = ["Scenario", "thesis_scenario", "DEFAULT", "component_values", "TORQUE_TABLE_FILE"]
+__all__ = ["Scenario", "thesis_scenario", "DEFAULT", "component_values", "TORQUE_TABLE_FILE",
+           "ADAPTIVE_MAX_STEP"]
 
 TORQUE_TABLE_FILE = DEFAULT_TABLE  # the TorqueProfile FMU's bundled resource (its declaration)
+
+#: Largest macro step of an error-controlled Newt run (``--tolerance``, studies, benchmark): no
+#: step spans the pothole (0.5 m, 18 ms at 100 kph), so at least one sample falls in it and the
+#: error control sees it.
+ADAPTIVE_MAX_STEP = 0.010
 
 
 @dataclass(frozen=True)

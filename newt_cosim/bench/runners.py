@@ -108,7 +108,7 @@ def _ours(ssp, ssp_dir, h, stop, algorithm, extrapolation):
 
 
 def _ours_adaptive(ssp, ssp_dir, tol, stop, algorithm, extrapolation):
-    from newt_cosim.run import ADAPTIVE_MAX_STEP
+    from newt_cosim.scenario import ADAPTIVE_MAX_STEP
     from orchestrator import simulate
 
     clock = _LoopClock()

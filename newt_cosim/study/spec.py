@@ -17,10 +17,30 @@ from .select import parse_select
 
 SAMPLING_METHODS = ("grid", "zip", "lhs")
 _SIM_KEYS = {"start_time", "stop_time", "step", "algorithm", "extrapolation", "record",
-             "init_tolerance", "init_max_iterations"}
+             "init_tolerance", "init_max_iterations",
+             # the error-controlled master (orchestrator.adaptive): checked here, before any run
+             "tolerance", "min_step", "max_step", "coupling", "coupling_tolerance",
+             "max_iterations", "acceleration"}
+_POSITIVE_SIM_KEYS = ("tolerance", "min_step", "max_step", "coupling_tolerance")
 _STUDY_KEYS = {"name", "application", "system", "parameter_set", "scenario", "pre", "kpis",
                "description"}
 _TOP_KEYS = {"study", "simulation", "fixed", "parameters", "sampling", "pre_options", "select"}
+
+
+def _check_adaptive(sim: dict, file) -> None:
+    """The error-controlled master's settings: positive finite numbers, min <= max."""
+    for key in _POSITIVE_SIM_KEYS:
+        if key in sim:
+            v = sim[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                    math.isfinite(v) and v > 0):
+                raise StudyError(f"{key} = {v!r} must be a positive finite number", file,
+                                 "simulation")
+    if "min_step" in sim and "max_step" in sim and sim["min_step"] > sim["max_step"]:
+        raise StudyError(f"min_step = {sim['min_step']!r} is larger than max_step = "
+                         f"{sim['max_step']!r}", file, "simulation")
+    if ("min_step" in sim or "max_step" in sim) and "tolerance" not in sim:
+        raise StudyError("min_step/max_step need a tolerance", file, "simulation")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,6 +157,7 @@ def study_from_dict(d: dict, path=None, default_application: str = "generic") ->
     if set(sim) - _SIM_KEYS:
         raise StudyError(f"unknown keys {sorted(set(sim) - _SIM_KEYS)} "
                          f"(known: {sorted(_SIM_KEYS)})", file, "simulation")
+    _check_adaptive(sim, file)
     smp = d.get("sampling", {})
     if set(smp) - {"method", "samples", "seed"}:
         raise StudyError(f"unknown keys {sorted(set(smp) - {'method', 'samples', 'seed'})}", file,

@@ -8,7 +8,8 @@ import pytest
 
 from newt_cosim.bench import adaptive as bench_adaptive
 from newt_cosim.reference import reference
-from newt_cosim.run import ADAPTIVE_MAX_STEP, main
+from newt_cosim.run import main
+from newt_cosim.scenario import ADAPTIVE_MAX_STEP
 from newt_cosim.ssp import pack as ssp_pack
 from orchestrator import simulate
 

@@ -19,6 +19,7 @@ import pytest
 from newt_cosim import study
 from newt_cosim.ssp import pack as ssp_pack
 from newt_cosim.ssp import physics_params
+from newt_cosim.study import keys
 from newt_cosim.study_newt.application import APPLICATION as NEWT
 from newt_cosim.thesis import optimize_geometry
 from newt_physics import kinematics, longitudinal, optimisation
@@ -92,6 +93,15 @@ def test_latin_hypercube_is_stratified_and_seeded():
      ["zip", "A.x: 2", "B.y: 1"]),
     ({"parameters": {"A.x": [1]}, "simulation": {"stepp": 1}}, ["simulation", "stepp"]),
     ({"parameters": {"A.x": [1]}, "sampling": {"method": "sobol"}}, ["sobol"]),
+    ({"parameters": {"A.x": [1]}, "simulation": {"tolerance": -1e-3}},
+     ["simulation", "tolerance = -0.001 must be a positive"]),
+    ({"parameters": {"A.x": [1]}, "simulation": {"tolerance": "tight"}},
+     ["simulation", "tolerance = 'tight'"]),
+    ({"parameters": {"A.x": [1]},
+      "simulation": {"tolerance": 1e-3, "min_step": 0.1, "max_step": 0.01}},
+     ["simulation", "min_step = 0.1 is larger than max_step = 0.01"]),
+    ({"parameters": {"A.x": [1]}, "simulation": {"max_step": 0.01}},
+     ["simulation", "need a tolerance"]),
 ])
 def test_bad_specs_name_the_key(spec, words):
     with pytest.raises(study.StudyError) as e:
@@ -197,6 +207,28 @@ def test_spring_share_two_ways_and_pothole_kpi_unavailable(ssp, tmp_path):
     # Table 5.10: f_n = 2.043 Hz, zeta = 0.401 for the baseline quarter car
     assert r["f_n"] == pytest.approx(2.043, abs=5e-4)
     assert r["zeta"] == pytest.approx(0.401, abs=5e-4)
+
+
+def test_error_controlled_runs_in_a_study(ssp, tmp_path):
+    """[simulation] tolerance = ... runs every study run with the error-controlled master (Newt
+    default max step 10 ms): same KPIs as the fixed-step run within the tolerance's reach."""
+    kpis = ("dive_braking", "spring_share_braking", "max(QuarterCar.F_t)")
+    fixed = _study(ssp, {"QuarterCar.k_w": [25000.0]}, kpis=kpis)
+    adaptive = study.study_from_dict({**{"study": {"name": "t", "application": "newt",
+                                                   "system": str(ssp), "scenario": "braking",
+                                                   "kpis": list(kpis)}},
+                                      "simulation": {"tolerance": 3e-3, "stop_time": 21.0,
+                                                     "extrapolation": 1},
+                                      "parameters": {"QuarterCar.k_w": [25000.0]}})
+    plan = NEWT.expand(keys.run_inputs(adaptive, {"QuarterCar.k_w": 25000.0}, "", None))
+    assert plan.simulate["tolerance"] == 3e-3 and plan.simulate["max_step"] == 0.010
+    rf = study.run_study(fixed, tmp_path / "f", serial=True, progress=False, plots=False).rows[0]
+    ra = study.run_study(adaptive, tmp_path / "a", serial=True, progress=False,
+                         plots=False).rows[0]
+    assert rf["status"] == "ok" and ra["status"] == "ok", ra.get("notes")
+    assert ra["spring_share_braking"] == pytest.approx(rf["spring_share_braking"], rel=0.02)
+    assert ra["dive_braking"] == pytest.approx(rf["dive_braking"], rel=0.02)
+    assert ra["max(QuarterCar.F_t)"] == pytest.approx(rf["max(QuarterCar.F_t)"], rel=0.05)
 
 
 def test_failing_run_is_recorded_and_resume_skips_finished(ssp, client, tmp_path):
