@@ -269,13 +269,13 @@ def markdown_tables() -> str:
     for name in FMUS:
         cls = dev_class(name)
         parts.append(f"### {name}\n\n{cls.DESCRIPTION}\n")
-        parts.append("| vr | name | type | causality | unit | start | min | max | depends on "
-                     "| description |")
-        parts.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        parts.append("| vr | name | type | causality | unit | start | min | max | nominal "
+                     "| depends on | description |")
+        parts.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in cls.variable_rows():
             cells = {k: str(v).replace("|", "\\|") for k, v in r.items()}
             parts.append("| {vr} | `{name}` | {type} | {causality} | {unit} | {start} | {min} | "
-                         "{max} | {depends} | {description} |".format(**cells))
+                         "{max} | {nominal} | {depends} | {description} |".format(**cells))
         parts.append("")
     return "\n".join(parts)
 

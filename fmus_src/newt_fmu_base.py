@@ -731,8 +731,9 @@ class NewtFmuBase(Fmi2Slave):
     # ------------------------------------------------------------------ documentation
     @classmethod
     def variable_rows(cls):
-        """(name, type, causality, unit, start, description, depends) per variable; a min of
-        ``POSITIVE`` (declared as DBL_MIN: FMI's min is inclusive) reads "> 0"."""
+        """(name, type, causality, unit, start, description, min, max, nominal, depends) per
+        variable; a min of ``POSITIVE`` (declared as DBL_MIN: FMI's min is inclusive) reads
+        "> 0"."""
         rows = []
         for i, v in enumerate(cls.VARIABLES):
             start = "" if v.start is None else _fmt(v.start, v.type)
@@ -741,6 +742,7 @@ class NewtFmuBase(Fmi2Slave):
                              min=("" if v.min is None else "> 0" if v.min == POSITIVE
                                   else _fmt(v.min, v.type)),
                              max="" if v.max is None else _fmt(v.max, v.type),
+                             nominal="" if nominal_of(v) is None else _fmt(nominal_of(v), "Real"),
                              depends=", ".join(v.depends)))
         return rows
 
@@ -751,7 +753,8 @@ class NewtFmuBase(Fmi2Slave):
         rows = "\n".join(
             f"<tr><td>{r['vr']}</td><td><code>{e(r['name'])}</code></td><td>{r['type']}</td>"
             f"<td>{r['causality']}</td><td>{e(r['unit'])}</td><td>{e(r['start'])}</td>"
-            f"<td>{e(r['min'])}</td><td>{e(r['max'])}</td><td>{e(r['depends'])}</td>"
+            f"<td>{e(r['min'])}</td><td>{e(r['max'])}</td><td>{e(r['nominal'])}</td>"
+            f"<td>{e(r['depends'])}</td>"
             f"<td>{e(r['description'])}</td></tr>" for r in cls.variable_rows())
         eqs = "\n".join(f"<li><b>{e(ref)}</b>: <code>{e(txt)}</code></li>"
                         for ref, txt in cls.EQUATIONS)
@@ -772,7 +775,7 @@ electric two-wheeled amphibious vehicle</i>, KTH 2015. All values SI.</p>
 <p>"depends on" lists the inputs an output depends on directly within a communication step
 (ModelStructure/Outputs dependencies); empty = depends on the state only.</p>
 <table><tr><th>vr</th><th>name</th><th>type</th><th>causality</th><th>unit</th><th>start</th>
-<th>min</th><th>max</th><th>depends on</th><th>description</th></tr>
+<th>min</th><th>max</th><th>nominal</th><th>depends on</th><th>description</th></tr>
 {rows}
 </table>
 <h2>Status codes</h2><ul>
