@@ -27,10 +27,16 @@ class RoadProfile(NewtFmuBase):
               "length of the feature (bump, pothole, washboard, sweep, iso8608)", min=POSITIVE),
         param("depth", 0.05, "m", "pothole depth, positive down"),
         param("height", 0.05, "m", "bump height, positive up"),
-        param("amplitude", 0.01, "m", "washboard / sine sweep amplitude"),
+        param("amplitude", 0.01, "m", "washboard amplitude; sine sweep amplitude at the start"),
         param("wavelength", 0.5, "m", "washboard wavelength; sine sweep start wavelength",
               min=POSITIVE),
-        param("wavelength_end", 0.1, "m", "sine sweep end wavelength", min=POSITIVE),
+        param("wavelength_end", 0.1, "m", "sine sweep end wavelength (<= wavelength)",
+              min=POSITIVE),
+        param("amplitude_ratio", 1.0, "1", "sine sweep amplitude at the end / at the start "
+              "(ADAMS amplitude_at_end / amplitude_at_start; 1 = constant)", min=0.0),
+        param("sweep_type", 0, description="sine sweep as ADAMS sweep_type: 0 = linear (spatial "
+              "frequency linear in travel), 1 = logarithmic (wavelength falls by a constant "
+              "factor per cycle)", min=0, max=1, type="Integer"),
         param("iso_class", "C", description="ISO 8608 road class A-H", type="String"),
         param("seed", 0, description="random seed of the iso8608 road", type="Integer"),
         param("table_file", "", description="CSV with columns x,y_g (m): path, or name in the FMU "
@@ -48,8 +54,14 @@ class RoadProfile(NewtFmuBase):
          "y_g = height/2 (1 - cos(2 pi (x - x_start)/length)) on [x_start, x_start + length]"),
         ("pothole", "y_g = -depth on [x_start, x_start + length)"),
         ("washboard", "y_g = amplitude sin(2 pi (x - x_start)/wavelength), whole wavelengths"),
-        ("sine_sweep (Fig. 5.13)",
-         "spatial frequency rising linearly 1/wavelength -> 1/wavelength_end"),
+        ("sine_sweep (Fig. 5.13, sec. 7.2; ADAMS/COSIN 2D road sine_sweep)",
+         "y_g = A(s) sin(phase(s)), s = x - x_start, A linear amplitude -> "
+         "amplitude amplitude_ratio"),
+        ("sine_sweep, sweep_type 0",
+         "spatial frequency linear in s: 1/wavelength -> 1/wavelength_end"),
+        ("sine_sweep, sweep_type 1",
+         "local wavelength linear in s (wavelength -> wavelength_end): a constant ratio "
+         "per cycle"),
         ("iso8608", "random phases, PSD Gd(n0) (n/n0)^-2 of the class, reproducible by seed"),
         ("envelope_radius > 0", "height of a rigid circle rolling over the profile"),
     ]

@@ -34,6 +34,8 @@ typedef struct {
     Kind kind;
     int tabulated;
     double x_start, length, height, depth, amplitude, wavelength, x_end, n0, n1;
+    double da, d;            /* sine_sweep: amplitude_end - amplitude; log: -dlambda/ds */
+    int sweep_type;          /* sine_sweep: 0 linear, 1 logarithmic */
     size_t n;                /* table points */
     double *xs, *ys, *sl;    /* sl: n - 1 slopes */
 } Profile;
@@ -99,6 +101,24 @@ static int tab_eval(const Profile *p, double x, double *y, double *dy)
     return 0;
 }
 
+/* road.SineSweep._phase and _n: linear or logarithmic sweep */
+static double sweep_phase(const Profile *p, double s)
+{
+    if (p->sweep_type == 1) {
+        if (p->d == 0.0)
+            return TWO_PI * s / p->wavelength;
+        return -(TWO_PI / p->d) * log1p(-p->d * s / p->wavelength);
+    }
+    return TWO_PI * (p->n0 * s + (p->n1 - p->n0) * s * s / (2.0 * p->length));
+}
+
+static double sweep_n(const Profile *p, double s)
+{
+    if (p->sweep_type == 1)
+        return 1.0 / (p->wavelength - p->d * s);
+    return p->n0 + (p->n1 - p->n0) * s / p->length;
+}
+
 /* height of an analytic kind (the scalar and the numpy paths are the same formulas) */
 static double analytic_y(const Profile *p, double x)
 {
@@ -117,8 +137,7 @@ static double analytic_y(const Profile *p, double x)
     case SINE_SWEEP:
         if (s <= 0.0 || s >= p->length)
             return 0.0;
-        return p->amplitude
-               * sin(TWO_PI * (p->n0 * s + (p->n1 - p->n0) * s * s / (2.0 * p->length)));
+        return (p->amplitude + p->da * s / p->length) * sin(sweep_phase(p, s));
     default:
         return 0.0;
     }
@@ -126,7 +145,7 @@ static double analytic_y(const Profile *p, double x)
 
 static double analytic_dy(const Profile *p, double x)
 {
-    double s = x - p->x_start, n;
+    double s = x - p->x_start, ph;
     switch (p->kind) {
     case BUMP:
         if (s <= 0.0 || s >= p->length)
@@ -140,9 +159,9 @@ static double analytic_dy(const Profile *p, double x)
     case SINE_SWEEP:
         if (s <= 0.0 || s >= p->length)
             return 0.0;
-        n = p->n0 + (p->n1 - p->n0) * s / p->length;
-        return p->amplitude * TWO_PI * n
-               * cos(TWO_PI * (p->n0 * s + (p->n1 - p->n0) * s * s / (2.0 * p->length)));
+        ph = sweep_phase(p, s);
+        return (p->amplitude + p->da * s / p->length) * TWO_PI * sweep_n(p, s) * cos(ph)
+               + p->da / p->length * sin(ph);
     default:
         return 0.0;
     }
@@ -427,7 +446,8 @@ static int build_envelope(NewtInstance *inst, Profile *p, double r)
 static int build_kind(NewtInstance *inst, Profile *p, const char *table_path)
 {
     const double *r = inst->r;
-    double q, wl_end;
+    double q, wl_end, ratio;
+    int sweep_type;
     char buf[32];
     switch (p->kind) {
     case BUMP:
@@ -466,8 +486,20 @@ static int build_kind(NewtInstance *inst, Profile *p, const char *table_path)
                        p->wavelength);
             return -1;
         }
+        ratio = r[VR_amplitude_ratio];
+        if (newt_check_positive(inst, "amplitude_ratio", ratio, "", 1))
+            return -1;
+        sweep_type = inst->i[VR_sweep_type];
+        if (sweep_type != 0 && sweep_type != 1) {
+            newt_error(inst, "parameter 'sweep_type' = %d is invalid: must be 0 (linear) or 1 "
+                       "(logarithmic)", sweep_type);
+            return -1;
+        }
+        p->sweep_type = sweep_type;
         p->n0 = 1.0 / p->wavelength;
         p->n1 = 1.0 / wl_end;
+        p->da = p->amplitude * ratio - p->amplitude;
+        p->d = (p->wavelength - wl_end) / p->length;
         return 0;
     case ISO8608:
         return build_iso8608(inst, p, inst->s[VR_iso_class], inst->i[VR_seed]);

@@ -57,6 +57,7 @@ ARCHITECTURE = {
                "wheel_shift_x dgamma"),
     "RoadProfile": dict(
         parameter="kind x_start length depth height amplitude wavelength wavelength_end "
+                  "amplitude_ratio sweep_type "
                   "iso_class seed table_file envelope_radius", input="x", output="y_g slope"),
     "TorqueProfile": dict(parameter="table_file torque_scale time_scale", output="T_f T_r"),
     # the gyro slot's connectors (ssp/slots/gyro.json) plus the stand-in's own parameters

@@ -91,6 +91,10 @@ def roads(draw, tmp_dir):
     p["amplitude"] = draw(st.floats(-0.05, 0.05))
     p["wavelength"] = draw(st.floats(0.05, 5.0))
     p["wavelength_end"] = draw(st.floats(0.02, 5.0))
+    p["amplitude_ratio"] = draw(st.sampled_from([1.0, 0.0]) | st.floats(0.0, 3.0))
+    p["sweep_type"] = draw(st.sampled_from([0, 1]))
+    if kind == "sine_sweep" and draw(st.integers(0, 5)) == 0:  # equal wavelengths: log's d = 0
+        p["wavelength_end"] = p["wavelength"]
     p["iso_class"] = draw(st.sampled_from("ABCDEFGH") | st.sampled_from(["c", " d ", "Z", ""]))
     p["seed"] = draw(st.sampled_from([0, 1, 42, 2**31 - 1, -1]) | st.integers(0, 2**31 - 1))
     p["envelope_radius"] = draw(st.sampled_from([0.0, 0.0, 0.318]) | st.floats(0.03, 0.5))
@@ -106,7 +110,7 @@ def roads(draw, tmp_dir):
              for _ in range(n)]
     if draw(st.integers(0, 11)) == 0:  # an invalid number now and then
         name = draw(st.sampled_from(["x_start", "length", "amplitude", "wavelength",
-                                     "envelope_radius", "depth"]))
+                                     "envelope_radius", "depth", "amplitude_ratio"]))
         p[name] = draw(st.sampled_from([-1.0, 0.0, math.nan, math.inf]))
     return p, steps
 
@@ -142,11 +146,14 @@ AGREE_KINDS = Agreement(NAME)
 
 
 @pytest.mark.parametrize("radius", [0.0, 0.318])
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", KINDS + ("sine_sweep log", "sine_sweep log ramp"))
 def test_every_kind(dirs, tmp_path, kind, radius):
-    """Each kind once, deterministically (hypothesis may miss one), over its whole feature."""
+    """Each kind once, deterministically (hypothesis may miss one), over its whole feature;
+    the sine sweep also logarithmic (ADAMS sweep_type 1) and with a changing amplitude."""
+    kind, *variant = kind.split()
     params = {"kind": kind, "x_start": 1.0, "length": 12.0, "envelope_radius": radius,
-              "wavelength": 2.0, "wavelength_end": 0.3, "iso_class": "E", "seed": 2024}
+              "wavelength": 2.0, "wavelength_end": 0.3, "iso_class": "E", "seed": 2024,
+              "sweep_type": int("log" in variant), "amplitude_ratio": 0.25 if variant[1:] else 1.0}
     if kind == "table":
         path = tmp_path / "road.csv"
         xs = np.linspace(0.5, 9.0, 35)
@@ -194,6 +201,12 @@ def test_every_kind_table():
     ({"kind": "sine_sweep", "wavelength": 0.2, "wavelength_end": 0.3},
      "parameter 'wavelength_end' = 0.3 m is invalid: must be <= wavelength = 0.2 m "
      "(decreasing wavelengths)"),
+    ({"kind": "sine_sweep", "sweep_type": 2},
+     "parameter 'sweep_type' = 2 is invalid: must be 0 (linear) or 1 (logarithmic)"),
+    ({"kind": "sine_sweep", "sweep_type": -1},
+     "parameter 'sweep_type' = -1 is invalid: must be 0 (linear) or 1 (logarithmic)"),
+    ({"kind": "sine_sweep", "amplitude_ratio": -0.5},
+     "parameter 'amplitude_ratio' = -0.5 is invalid: must be >= 0"),
     ({"kind": "bump", "length": -0.5}, "parameter 'length' = -0.5 m is invalid: must be > 0"),
     ({"envelope_radius": -0.1}, "parameter 'envelope_radius' = -0.1 m is invalid: must be >= 0"),
     ({"kind": "table", "table_file": ""},
