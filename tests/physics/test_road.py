@@ -260,3 +260,89 @@ def test_make_profile_errors():
         make_profile("flat", envelope_radius=-1.0)
     with pytest.raises(ParameterError, match="'table_file'"):
         make_profile("table", table_file="/nonexistent/road.csv")
+
+
+# --- ADAMS/COSIN sine_sweep: both sweep types, amplitude from start to end --------------------
+
+def _sweeps():
+    kw = dict(x_start=2.0, length=40.0, amplitude=0.01, wavelength=8.0, wavelength_end=0.8)
+    return {(t, r): SineSweep(**kw, amplitude_ratio=r, sweep_type=t)
+            for t in (0, 1) for r in (1.0, 0.3)}
+
+
+@pytest.mark.parametrize("key", list(_sweeps()))
+def test_sine_sweep_wavelength_and_amplitude_at_start_and_end(key):
+    s = _sweeps()[key]
+    for x, wl, amp in ((2.0, 8.0, 0.01), (42.0, 0.8, 0.01 * key[1])):
+        assert 1.0 / s.frequency(x) == pytest.approx(wl, rel=1e-12)
+        assert s.amplitude_at(x) == pytest.approx(amp, rel=1e-12)
+    # the local frequency is the phase's derivative / 2 pi (central differences)
+    x = np.linspace(2.5, 41.5, 40)
+    h = 1e-5
+    dphase = (s._phase(x + h - 2.0) - s._phase(x - h - 2.0)) / (2 * h)
+    np.testing.assert_allclose(dphase / (2 * math.pi), s.frequency(x), rtol=1e-7)
+
+
+def test_log_sweep_constant_wavelength_ratio_per_cycle():
+    """ADAMS sweep_type 1: each cycle's length (between upward zero crossings) is the last's
+    times one constant factor, exp(-d) with d = (wavelength - wavelength_end) / length."""
+    s = _sweeps()[1, 1.0]
+    # upward crossings where the phase is 2 pi k: invert the phase exactly
+    k = np.arange(1, int(s._phase(40.0) / (2 * math.pi)))
+    xk = 2.0 + s.wavelength / s.d * (1.0 - np.exp(-k * s.d))
+    np.testing.assert_allclose(s._phase(xk - 2.0), 2 * math.pi * k, rtol=1e-12)
+    cycles = np.diff(xk)
+    np.testing.assert_allclose(cycles[1:] / cycles[:-1], s.ratio_per_cycle, rtol=1e-12)
+    # and from the road itself: its upward zero crossings found by bisection of y
+    from scipy.optimize import brentq
+
+    up = np.array([brentq(s, a - 0.3 * c, a + 0.3 * c, xtol=1e-13)
+                   for a, c in zip(xk[1:9], cycles[:8], strict=True)])
+    np.testing.assert_allclose(np.diff(up)[1:] / np.diff(up)[:-1], s.ratio_per_cycle, rtol=1e-9)
+    assert s.ratio_per_cycle == pytest.approx(math.exp(-(8.0 - 0.8) / 40.0), rel=1e-15)
+
+
+@pytest.mark.parametrize("key", list(_sweeps()))
+def test_sine_sweep_continuous_and_slope_is_the_derivative(key):
+    s = _sweeps()[key]
+    x = np.linspace(2.0 + 1e-6, 42.0 - 1e-6, 200001)
+    y = s(x)
+    dx = x[1] - x[0]
+    # continuity: no jump larger than the steepest slope allows
+    slope_max = 2 * math.pi * 0.01 / 0.8 * 1.01 + 0.01 / 40.0
+    assert np.abs(np.diff(y)).max() <= slope_max * dx
+    # slope = dy/dx by central differences (array and scalar paths)
+    h = 1e-6
+    xs = np.linspace(2.1, 41.9, 397)
+    fd = (s(xs + h) - s(xs - h)) / (2 * h)
+    np.testing.assert_allclose(s.slope(xs), fd, rtol=1e-5, atol=1e-9)
+    assert [s.slope(float(v)) for v in xs[:5]] == pytest.approx(list(s.slope(xs[:5])), rel=1e-12)
+    assert [s(float(v)) for v in xs[:5]] == pytest.approx(list(s(xs[:5])), rel=1e-12, abs=1e-18)
+    # starts at 0 (phase 0), and is 0 outside
+    assert s(2.0) == 0.0 and s(1.9) == 0.0 and s(42.1) == 0.0 and s.slope(1.0) == 0.0
+
+
+def test_sine_sweep_defaults_are_the_linear_constant_amplitude_road():
+    """amplitude_ratio = 1, sweep_type = 0 give exactly the road of before (the formula of the
+    linear sweep written out here)."""
+    s = SineSweep(0.0, 30.0, 0.02, 6.0, 0.5)
+    x = np.linspace(0.01, 29.99, 1001)
+    n0, n1 = 1 / 6.0, 1 / 0.5
+    ph = 2 * math.pi * (n0 * x + (n1 - n0) * x * x / (2 * 30.0))
+    assert np.array_equal(s(x), 0.02 * np.sin(ph))
+    assert np.array_equal(s.slope(x), 0.02 * 2 * math.pi * (n0 + (n1 - n0) * x / 30.0)
+                          * np.cos(ph))
+    equal = SineSweep(0.0, 30.0, 0.02, 2.0, 2.0, sweep_type="log")  # d = 0: a plain sine
+    np.testing.assert_allclose(equal(x), 0.02 * np.sin(2 * math.pi * x / 2.0), atol=1e-15)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(sweep_type=2), "'sweep_type' = 2 is invalid: must be 0 \\(linear\\) or 1"),
+    (dict(sweep_type="cubic"), "'sweep_type' = 'cubic'"),
+    (dict(sweep_type=True), "'sweep_type' = True"),
+    (dict(amplitude_ratio=-0.1), "'amplitude_ratio' = -0.1 is invalid: must be >= 0"),
+    (dict(amplitude_ratio=math.nan), "'amplitude_ratio' = nan is invalid: must be finite"),
+])
+def test_sine_sweep_bad_parameters(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        make_profile("sine_sweep", **kw)
