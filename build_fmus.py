@@ -91,7 +91,17 @@ def _resources(name: str, workdir: Path) -> list[Path]:
     files.append(req)
     if name == "TorqueProfile":
         files.append(_thesis_manoeuvre_csv(workdir))
+        files.append(_cruise_csv(workdir))
     return files
+
+
+def _cruise_csv(workdir: Path) -> Path:
+    """The steady 100 kph torques (TorqueProfile ``CRUISE_TABLE``; newt_physics.manoeuvre)."""
+    from newt_physics.manoeuvre import cruise_table
+
+    path = workdir / _src_module("newt_fmu_torque_profile").CRUISE_TABLE
+    cruise_table().write_csv(path)
+    return path
 
 
 def _thesis_manoeuvre_csv(workdir: Path) -> Path:

@@ -11,6 +11,8 @@ from newt_fmu_base import POSITIVE, NewtFmuBase, out, param
 from newt_physics.manoeuvre import TorqueTable
 
 DEFAULT_TABLE = "thesis_manoeuvre.csv"
+#: bundled too: the steady 100 kph torques (``newt_physics.manoeuvre.cruise_table``)
+CRUISE_TABLE = "cruise_100kph.csv"
 
 
 class TorqueProfile(NewtFmuBase):
@@ -23,7 +25,8 @@ class TorqueProfile(NewtFmuBase):
     VARIABLES = [
         param("table_file", DEFAULT_TABLE,
               description="CSV with columns time,T_f,T_r (s, N.m): path, or name in the FMU "
-                          "resources (default: bundled thesis manoeuvre)", type="String"),
+                          "resources (default: bundled thesis manoeuvre; also bundled: "
+                          f"{CRUISE_TABLE}, the steady 100 kph torques)", type="String"),
         param("torque_scale", 1.0, "1", "factor on both torques"),
         param("time_scale", 1.0, "1", "factor on the table's time axis (> 0)", min=POSITIVE),
         out("T_f", "N.m", "front wheel torque (positive tractive, negative braking)"),

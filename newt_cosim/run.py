@@ -76,6 +76,23 @@ def _physics_params(args):
     return apply_assignments(ps, physical)[0]
 
 
+def _half_physics(args):
+    """Physics set of a NewtHalfVehicle run (its SSP set's, e.g. ``half-vehicle`` for the sine
+    sweep set) with the ``--set`` overrides of parameters named like a physics symbol."""
+    from newt_cosim.ssp import half
+    from newt_cosim.ssp.physics_params import apply_assignments, parse_assignment
+
+    try:
+        ps = half.physics_set(args.parameter_set or half.BOUND_SET)
+    except KeyError:  # an .ssv file or another set: as every other run
+        return _physics_params(args)
+    items = [parse_assignment(i) for i in args.overrides]
+    # Component.symbol of the variant's components, as the symbol (its value is the physics')
+    return apply_assignments(ps, [(n.partition(".")[2], v) for n, v in items
+                                  if n.partition(".")[0] in half.COMPONENTS
+                                  and n.partition(".")[2] in ps])[0]
+
+
 def _postprocess(args, out: Path, sc) -> tuple[str | None, dict[str, str]]:
     """Newt figures and summary of the run folder ``out``.
 
@@ -89,7 +106,7 @@ def _postprocess(args, out: Path, sc) -> tuple[str | None, dict[str, str]]:
     from newt_cosim import summary_half
 
     if summary_half.is_half_vehicle(res):  # the issue #15 variant: its own summary and plots
-        return summary_half.write(res, out, sc.phases), {}
+        return summary_half.write(res, out, sc.phases, _half_physics(args)), {}
     skipped: dict[str, str] = {}
     try:
         N_t = column(res, "QuarterCar.N_t")
@@ -146,6 +163,10 @@ def _run_main(args) -> int:
             return 1
     if args.step is None:
         args.step = sc.step
+    if args.stop_time is None and args.parameter_set == "half-vehicle-sine-sweep":
+        from newt_cosim import sine_sweep
+
+        args.stop_time = sine_sweep.STOP_TIME  # the sweep run's own duration
     if getattr(args, "tolerance", None) is not None and args.max_step is None:
         args.max_step = ADAPTIVE_MAX_STEP
     if args.out is None:

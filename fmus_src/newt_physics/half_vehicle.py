@@ -69,6 +69,8 @@ __all__ = [
     "energy",
     "Discretisation",
     "simulate",
+    "RESPONSE_NAMES",
+    "frequency_response",
 ]
 
 STATE_NAMES = ("y_s", "theta", "y_uf", "y_ur", "z_s", "omega", "z_uf", "z_ur")
@@ -456,3 +458,29 @@ def simulate(p: HalfVehicleParams, t, inputs, x0=None, tyre_lift_off: bool = Fal
     if not sol.success:
         raise RuntimeError(f"reference integration failed: {sol.message}")
     return sol.y.T
+
+
+#: Signals of :func:`frequency_response`.
+RESPONSE_NAMES = ("y_s", "theta", "y_uf", "y_ur", "y_vf", "y_vr", "F_tf", "F_tr")
+
+
+def frequency_response(p: HalfVehicleParams, f, delay: float = 0.0) -> dict[str, np.ndarray]:
+    """Complex gains of the linear model (tyres in contact) to a road sine of unit amplitude
+    under the front tyre, ``y_gf = sin(2 pi f t)``, seen by the rear tyre ``delay`` later,
+    ``y_gr(t) = y_gf(t - delay)`` (``delay = b / v`` at speed v): ``{name: H(f)}`` for
+    :data:`RESPONSE_NAMES` (m/m, rad/m, N/m). ``H = C (i w - A)^-1 (B_f + B_r e^{-i w delay})``.
+    """
+    f = np.atleast_1d(np.asarray(f, dtype=float))
+    A, B = state_space(p)
+    g = geometry(p)
+    out = {n: np.empty(f.shape, dtype=complex) for n in RESPONSE_NAMES}
+    for k, fk in enumerate(f):
+        w = 2.0 * math.pi * fk
+        e = np.exp(-1j * w * delay)
+        X = np.linalg.solve(1j * w * np.eye(8) - A, B[:, 0] + B[:, 1] * e)
+        y_s, th, y_uf, y_ur = X[:4]
+        for name, v in zip(RESPONSE_NAMES, (y_s, th, y_uf, y_ur, y_s + g.l_f * th,
+                                            y_s - g.l_r * th, p.k_tf * (y_uf - 1.0),
+                                            p.k_tr * (y_ur - e)), strict=True):
+            out[name][k] = v
+    return out

@@ -321,3 +321,19 @@ def thesis_manoeuvre(params: Mapping[str, float] | None = None, t_accel: float =
                "rolling resistance add to the deceleration in the forward model",
                f"all changes ramped over {ramp:g} s (sec. 7.1.1); switch and stop times from the "
                "forward model"])
+
+
+def cruise_table(params: Mapping[str, float] | None = None,
+                 v_cruise: float = 100.0 / 3.6) -> TorqueTable:
+    """Constant steady-speed torques at ``v_cruise`` (``inverse`` at a = 0, front share from
+    the parameters; the cruise torques of :func:`thesis_manoeuvre`): a vehicle started at
+    ``v_cruise`` keeps it (a = 0). Default ``parameter_set('baseline')``."""
+    if params is None:
+        from .parameters import parameter_set
+
+        params = parameter_set("baseline")
+    veh = VehicleParams.from_mapping(params)
+    cru = inverse(check_positive("v_cruise", v_cruise, "m/s"), 0.0, 0.0, veh,
+                  params["front_torque_share"])
+    return TorqueTable([0.0, 1.0], [cru.T_f, cru.T_f], [cru.T_r, cru.T_r],
+                       source=f"cruise at {3.6 * v_cruise:g} km/h")

@@ -13,7 +13,9 @@ FrontKinematics (the front linkage, unchanged) and HalfVehicleBody::
 Sources in ``ssp/NewtHalfVehicle/`` (generated with the others by
 ``python -m newt_cosim.ssp.generate``): ``SystemStructure.ssd`` binding every component to
 ``half-vehicle/<Component>.ssv`` (the Table 4.1 mass), and the named sets ``half-vehicle.ssv`` /
-``half-vehicle-adams.ssv`` (Table 7.1's 322 kg) for ``--parameter-set``. Values come from
+``half-vehicle-adams.ssv`` (Table 7.1's 322 kg) and ``half-vehicle-sine-sweep.ssv`` (the Table 4.1
+mass at 100 kph on the ADAMS ``sine_sweep`` road, :mod:`newt_cosim.sine_sweep`) for
+``--parameter-set``. Values come from
 ``newt_physics.parameters`` and the default
 scenario (:mod:`newt_cosim.scenario`: manoeuvre, pothole, unilateral tyres).
 """
@@ -34,13 +36,17 @@ from newt_fmu_torque_profile import TorqueProfile
 from newt_physics import parameters as P
 
 __all__ = ["DIR", "SSD_NAME", "BODY", "REAR_ROAD", "COMPONENTS", "CONNECTIONS", "SETS",
+           "SWEEP_SET", "physics_set",
            "component_parameters", "ssd_text", "generated_files", "default_ssp", "pack"]
 
 DIR = SSD_NAME = "NewtHalfVehicle"
 BODY = "HalfVehicleBody"
 REAR_ROAD = "RoadProfileRear"
 BOUND_SET = "half-vehicle"
-SETS = ("half-vehicle", "half-vehicle-adams")   # physics set name = SSP set name
+SWEEP_SET = "half-vehicle-sine-sweep"
+SETS = ("half-vehicle", "half-vehicle-adams", SWEEP_SET)
+# SSP set -> its newt_physics set (the others: the same name)
+PHYSICS_SETS = {SWEEP_SET: "half-vehicle"}
 
 # component -> FMU class (RoadProfileRear is a second instance of RoadProfile.fmu)
 CLASSES = {"TorqueProfile": TorqueProfile, "RigidLongitudinal": RigidLongitudinal,
@@ -75,13 +81,26 @@ _DESCRIPTION = ("Newt pitch-plane half vehicle: rigid longitudinal model, road u
                 "swing arm (Lange, KTH 2015, sec. 7.2's proposed refinement)")
 
 
+def physics_set(set_name: str = BOUND_SET) -> P.ParameterSet:
+    """The ``newt_physics`` parameter set of SSP set ``set_name``."""
+    return P.parameter_set(PHYSICS_SETS.get(set_name, set_name))
+
+
 def component_parameters(set_name: str = BOUND_SET) -> dict[str, tuple[str, object, str | None,
                                                                         str]]:
     """``"Component.variable" -> (type, value, unit, source)`` of one set (as
     ``ssp_gen.component_parameters``): physics values by name, the scenario's for the rest."""
-    ps = P.parameter_set(set_name)
+    ps = physics_set(set_name)
     extra = scenario.component_values(ps)
     extra = {k: v for k, v in extra.items() if k.split(".")[0] in COMPONENTS}
+    sources = {}
+    if set_name == SWEEP_SET:  # the road of the sine sweep run instead of the pothole
+        from newt_cosim import sine_sweep
+
+        extra = {k: v for k, v in extra.items() if not k.startswith("RoadProfile.")}
+        for key, (value, src) in sine_sweep.run_values(ps).items():
+            extra[key] = value
+            sources[key] = sources[key.replace("RoadProfile.", f"{REAR_ROAD}.")] = src
     extra.update({f"{REAR_ROAD}.{k.split('.', 1)[1]}": v for k, v in extra.items()
                   if k.startswith("RoadProfile.")})
     extra[f"{BODY}.tyre_lift_off"] = scenario.DEFAULT.tyre_lift_off
@@ -92,7 +111,8 @@ def component_parameters(set_name: str = BOUND_SET) -> dict[str, tuple[str, obje
                 continue
             key = f"{comp}.{name}"
             if key in extra:
-                out[key] = (typ, extra[key], unit, "scenario (newt_cosim/scenario.py)")
+                out[key] = (typ, extra[key], unit,
+                            sources.get(key, "scenario (newt_cosim/scenario.py)"))
             elif name in ps:
                 meta = ps.meta(name)
                 if meta.unit != unit:
