@@ -280,3 +280,34 @@ def test_bad_parameters_name_the_culprit():
         hv.HalfVehicleParams.from_mapping({**PS, "I_y": -1.0})
     with pytest.raises(ValueError, match="m_uf"):
         hv.HalfVehicleParams.from_mapping({**PS, "m_uf": 300.0})
+
+
+@pytest.mark.parametrize("f, delay", [(0.8, 0.09), (2.3, 0.0), (7.0, 0.09), (18.0, 0.09)])
+def test_frequency_response_is_the_stationary_sine_response(f, delay):
+    """frequency_response against the ZOH-stepped model driven by y_gf = sin(w t),
+    y_gr = sin(w (t - delay)) until stationary: amplitude and phase of every response."""
+    H = hv.frequency_response(P, f, delay)
+    dt = 1e-4
+    d = hv.Discretisation(P, dt)
+    w = 2 * math.pi * f
+    n_settle = int(round(3.0 / dt))  # slowest decay 1/(zeta w) ~ 0.2 s: e^-15 left
+    n_meas = int(round(np.ceil(2 * f) / f / dt))  # whole periods, >= 2
+    x = np.zeros(8)
+    rows = []
+    for k in range(n_settle + n_meas):
+        t = k * dt
+        # ZOH of the inputs: hold their value at the step's middle (second-order accurate)
+        u = (math.sin(w * (t + dt / 2)), math.sin(w * (t + dt / 2 - delay)), 0.0, 0.0, 0.0, 0.0)
+        if k >= n_settle:
+            o = d.outputs(x, u)
+            rows.append((t, x[0], x[1], x[2], x[3], o.y_vf, o.y_vr))
+        x = d.step(x, u)
+    a = np.array(rows)
+    basis = np.exp(1j * w * a[:, 0])
+    for col, name in enumerate(("y_s", "theta", "y_uf", "y_ur", "y_vf", "y_vr"), start=1):
+        # complex amplitude by projection on e^{i w t} over whole periods (y = Im(H e^{iwt}))
+        c = 2 * np.mean(a[:, col] * np.conj(basis))  # = -i H  for y = Im(H e^{iwt})
+        assert 1j * c == pytest.approx(H[name][0], abs=2e-3 * max(1.0, abs(H[name][0]))), name
+    # the static limit: the road lifts everything, no pitch without delay
+    H0 = hv.frequency_response(P, 1e-4, 0.0)
+    assert abs(H0["y_s"][0]) == pytest.approx(1.0, abs=1e-6) and abs(H0["theta"][0]) < 1e-6
