@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 
 __all__ = ["ParameterError", "GeometryError", "WorkLimitError", "lift_off_substeps",
-           "check_positive", "check_finite", "check_range"]
+           "too_many_resolves", "too_many_switches", "check_positive", "check_finite",
+           "check_range"]
 
 
 class ParameterError(ValueError):
@@ -48,6 +49,20 @@ def lift_off_substeps(dt: float, detect_dt: float, max_substeps: int) -> int:
             f"{max_substeps} per step with tyre_lift_off (steps <= "
             f"{max_substeps * detect_dt:g} s)")
     return max(1, math.ceil(ratio))
+
+
+def too_many_resolves(limit: int, dt: float) -> str:
+    """The :class:`WorkLimitError` text of a lift-off step with more than ``limit`` sub-steps
+    re-done on the exact flow (both models, both twins)."""
+    return (f"more than {limit} sub-steps with a contact change in a step of {dt:g} s with "
+            "tyre_lift_off: use shorter steps")
+
+
+def too_many_switches(limit: int, dt: float) -> str:
+    """The :class:`WorkLimitError` text of a lift-off step with more than ``limit`` contact
+    switches (both models, both twins)."""
+    return (f"more than {limit} contact switches in a step of {dt:g} s with tyre_lift_off: use "
+            "shorter steps")
 
 
 def check_finite(name: str, value, unit: str = "") -> float:

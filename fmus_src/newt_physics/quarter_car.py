@@ -33,6 +33,8 @@ from .errors import (
     check_finite,
     check_positive,
     lift_off_substeps,
+    too_many_resolves,
+    too_many_switches,
 )
 
 __all__ = [
@@ -398,15 +400,11 @@ class Discretisation:
             if (gap < 0.0) if airborne else (gap > 0.0):
                 resolves += 1
                 if resolves > self.MAX_RESOLVES:
-                    raise WorkLimitError(f"more than {self.MAX_RESOLVES} sub-steps with a contact "
-                                         f"change in a step of {dt:g} s with tyre_lift_off: use "
-                                         "shorter steps")
+                    raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
                 new, airborne, k = self._resolve(s, h, airborne, y_g, F_v, F_u)
                 switches += k
                 if switches > self.MAX_SWITCHES:
-                    raise WorkLimitError(f"more than {self.MAX_SWITCHES} contact switches in a "
-                                         f"step of {dt:g} s with tyre_lift_off: use shorter "
-                                         "steps")
+                    raise WorkLimitError(too_many_switches(self.MAX_SWITCHES, dt))
             s = new
         return s
 
