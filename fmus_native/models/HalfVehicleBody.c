@@ -7,9 +7,11 @@
  * Exact zero-order hold: (Ad, Bd) from one matrix exponential of [[A, B], [0, 0]] h (16 x 16,
  * newt_expm = scipy's expm), cached per step size and contact mode; a step within 1e-9
  * (relative) of the last one uses the last one's matrices. With tyre_lift_off the step is split
- * into sub-steps of at most 1 ms; where a sub-step ends in another contact mode, the earliest
- * switch of either tyre is located by brentq on its gap (xtol 1e-14) and the flow restarted
- * there in the new mode (at most 16 switches per sub-step), exactly as the Python twin.
+ * into sub-steps of at most 1 ms and both gaps are sampled at 8 points of each (one cached
+ * 24-row product: the sub-step's matrices and the gap rows); a sub-step where one goes more
+ * than GAP_TOL beyond its boundary is re-done on the exact flow, sampling at 8 points and
+ * locating the earliest switch by brentq at that tolerance (at most 16 switches per sub-step,
+ * the step's work bounded), exactly as the Python twin.
  */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 %g ("1e-05"), not msvcrt's ("1e-005") */
@@ -29,10 +31,15 @@
 #define NX 8                 /* states */
 #define NU 8                 /* inputs, with the airborne tyres' forces */
 #define DETECT_DT 1e-3       /* Discretisation(detect_dt=1e-3) */
-#define MAX_SWITCHES 16      /* Discretisation._substep's range(16) */
-/* Bound of one lift-off step's work (the contract: no unbounded loop). The Python twin has no
- * such bound (it would take hours for such a step); QuarterCar's limit and message. */
+#define MAX_SWITCHES 16      /* Discretisation._resolve(max_switches=16) */
+/* Discretisation's bounds of one lift-off step's work (MAX_SUBSTEPS, MAX_RESOLVES, and
+ * MAX_SWITCHES, here MAX_STEP_SWITCHES), QuarterCar's */
 #define MAX_SUBSTEPS 100000
+#define MAX_RESOLVES 1000
+#define MAX_STEP_SWITCHES 64
+#define GAP_TOL 1e-13        /* m, Discretisation.GAP_TOL */
+#define SAMPLES 8            /* Discretisation.SAMPLES */
+#define NG (2 * SAMPLES)     /* gap rows of a sub-step's stack */
 #define N_SLOTS 8 /* cached (h, mode) matrix pairs */
 
 typedef struct {
@@ -46,6 +53,8 @@ typedef struct {
     double h;
     int mode, used;          /* mode: bit 0 front airborne, bit 1 rear airborne */
     double ad[NX * NX], bd[NX * NU];
+    int stacked;             /* gx, gu, lim: Discretisation._stack's rows 8.. of (h, mode) */
+    double gx[NG * NX], gu[NG * NU], lim[NG];
 } Slot;
 
 typedef struct {
@@ -158,6 +167,7 @@ static const Slot *matrices(NewtInstance *inst, Cache *c, double h, int mode)
     s->h = h;
     s->mode = mode;
     s->used = 1;
+    s->stacked = 0;
     zoh(c, mode, h, s->ad, s->bd);
     return s;
 }
@@ -205,6 +215,65 @@ static int mode_of(const Cache *c, const double *x, const double *in6)
            ((gr > 0.0 || (gr == 0.0 && x[7] > 0.0)) ? 2 : 0);
 }
 
+/* Discretisation._stack: the sub-step's slot with its gap rows (sample k = 1..8, tyre i: row
+ * 2 (k - 1) + i, sign_i (y_ui - y_gi), from Ad(h/8)^k, the last from Ad(h)); NULL after
+ * newt_error */
+static const Slot *stack_for(NewtInstance *inst, Cache *c, double h, int mode)
+{
+    const Slot *hit = matrices(inst, c, h, mode);
+    Slot *s;
+    double a8[NX * NX], b8[NX * NU], P[2 * NX], Q[2 * NU], P2[2 * NX], Q2[2 * NU];
+    int k, r, j, l;
+    if (!hit || hit->stacked)
+        return hit;
+    s = (Slot *)hit;
+    zoh(c, mode, h / SAMPLES, a8, b8);
+    for (r = 0; r < 2; r++) {
+        for (j = 0; j < NX; j++)
+            P[NX * r + j] = (j == 2 + r) ? 1.0 : 0.0; /* np.eye(8)[2:4] */
+        for (j = 0; j < NU; j++)
+            Q[NU * r + j] = 0.0;
+    }
+    for (k = 1; k <= SAMPLES; k++) {
+        for (r = 0; r < 2; r++) {
+            if (k < SAMPLES) { /* P, Q = P @ A8, Q + P @ B8 */
+                for (j = 0; j < NX; j++) {
+                    double v = 0.0;
+                    for (l = 0; l < NX; l++)
+                        v += P[NX * r + l] * a8[NX * l + j];
+                    P2[NX * r + j] = v;
+                }
+                for (j = 0; j < NU; j++) {
+                    double v = 0.0;
+                    for (l = 0; l < NX; l++)
+                        v += P[NX * r + l] * b8[NU * l + j];
+                    Q2[NU * r + j] = Q[NU * r + j] + v;
+                }
+            } else { /* Ad[2:4], Bd[2:4] */
+                for (j = 0; j < NX; j++)
+                    P2[NX * r + j] = s->ad[NX * (2 + r) + j];
+                for (j = 0; j < NU; j++)
+                    Q2[NU * r + j] = s->bd[NU * (2 + r) + j];
+            }
+        }
+        for (j = 0; j < 2 * NX; j++)
+            P[j] = P2[j];
+        for (j = 0; j < 2 * NU; j++)
+            Q[j] = Q2[j];
+        for (r = 0; r < 2; r++) {
+            int row = 2 * (k - 1) + r;
+            double sign = (mode >> r & 1) ? -1.0 : 1.0;
+            for (j = 0; j < NX; j++)
+                s->gx[NX * row + j] = sign * P[NX * r + j];
+            for (j = 0; j < NU; j++) /* the gap is y_u - y_g: the road input's column */
+                s->gu[NU * row + j] = sign * (j == r ? Q[NU * r + j] - 1.0 : Q[NU * r + j]);
+            s->lim[row] = sign * c->gap0[r] + GAP_TOL;
+        }
+    }
+    s->stacked = 1;
+    return s;
+}
+
 typedef struct {
     const Cache *c;
     const double *x, *in6; /* the state the flow starts from, the held inputs */
@@ -235,28 +304,29 @@ static void flow(const Flow *f, double tau, double *out)
     apply(A, B, f->x, u, out);
 }
 
-/* _substep's gap(tau, i, x, mode): > 0 once tyre i has switched */
-static double gap_of(const Flow *f, const double *y)
+/* Discretisation._violation: tyre i's gap beyond its boundary in the mode, > 0: must switch */
+static double violation(const Flow *f, const double *y, int i)
 {
-    int i = f->tyre;
     double gp = y[2 + i] - f->in6[i] - f->c->gap0[i];
     return (f->mode >> i & 1) ? -gp : gp;
 }
 
-static double gap(double tau, void *data)
+/* _resolve's f(tau, i) */
+static double violation_tol(double tau, void *data)
 {
     const Flow *f = (const Flow *)data;
     double y[NX];
     flow(f, tau, y);
-    return gap_of(f, y);
+    return violation(f, y, f->tyre) - GAP_TOL;
 }
 
-/* Discretisation._substep: x over h, contact switches located inside; 0, or -1 after
- * newt_error */
-static int substep(NewtInstance *inst, Cache *c, double *x, const double *in6, double h)
+/* Discretisation._resolve: x over h from the mode *mode, every switch located inside; the
+ * number of switches, or -1 after newt_error */
+static int resolve(NewtInstance *inst, Cache *c, double *x, const double *in6, double h,
+                   int *mode)
 {
     double t = 0.0, cur[NX], end[NX], u[NU];
-    int mode = mode_of(c, x, in6), k, i;
+    int k, i;
     Flow f;
     for (i = 0; i < NX; i++)
         cur[i] = x[i];
@@ -264,62 +334,87 @@ static int substep(NewtInstance *inst, Cache *c, double *x, const double *in6, d
     f.x = cur;
     f.in6 = in6;
     for (k = 0; k < MAX_SWITCHES; k++) {
-        double rem = h - t, tau = 0.0;
-        int tyre = -1;
-        f.mode = mode;
+        double rem = h - t, step = rem / SAMPLES, prev = 0.0, lo = 0.0, hi = 0.0, tau = 0.0;
+        double v_lo[2], v[2], y[NX];
+        int j, hit = 0, tyre = -1;
+        f.mode = *mode;
         if (rem == h) {
-            const Slot *s = matrices(inst, c, rem, mode);
+            const Slot *s = matrices(inst, c, rem, *mode);
             if (!s)
                 return -1;
-            inputs_for(c, in6, mode, u);
+            inputs_for(c, in6, *mode, u);
             apply(s->ad, s->bd, cur, u, end);
         } else {
             flow(&f, rem, end);
         }
-        if (mode_of(c, end, in6) == mode) {
+        v_lo[0] = violation(&f, cur, 0);
+        v_lo[1] = violation(&f, cur, 1);
+        /* the samples np.linspace(0, rem, 9)[1:] */
+        for (j = 1; j <= SAMPLES; j++) {
+            double at = j == SAMPLES ? rem
+                                     : (step == 0.0 ? (j / (double)SAMPLES) * rem : j * step) + 0.0;
+            const double *p = end;
+            if (j < SAMPLES) {
+                flow(&f, at, y);
+                p = y;
+            }
+            v[0] = violation(&f, p, 0);
+            v[1] = violation(&f, p, 1);
+            if ((v[0] > v[1] ? v[0] : v[1]) > GAP_TOL) { /* Python's max(v): NaN-free here */
+                lo = prev;
+                hi = at;
+                hit = 1;
+                break;
+            }
+            prev = at;
+            v_lo[0] = v[0];
+            v_lo[1] = v[1];
+        }
+        if (!hit) {
             for (i = 0; i < NX; i++)
                 x[i] = end[i];
-            return 0;
+            return k;
         }
         for (f.tyre = 0; f.tyre < 2; f.tyre++) {
-            int status;
-            double at, root;
-            char buf[32];
-            if (!(gap_of(&f, end) > 0.0))
+            double root;
+            if (!(v[f.tyre] > GAP_TOL))
                 continue;
-            root = newt_brentq(gap, &f, 0.0, rem, 1e-14, 4 * DBL_EPSILON, 100, &status, &at);
-            if (status == NEWT_BRENTQ_NAN) {
-                newt_error(inst, "The function value at x=%s is NaN; solver cannot continue.",
-                           newt_repr(at, buf));
-                return -1;
-            }
-            if (status == NEWT_BRENTQ_SIGNERR) {
-                newt_error(inst, "f(a) and f(b) must have different signs");
-                return -1;
-            }
-            if (status == NEWT_BRENTQ_CONVERR) {
-                newt_error(inst, "Failed to converge after 100 iterations.");
-                return -1;
+            if (v_lo[f.tyre] - GAP_TOL > 0.0) {
+                root = lo; /* only at lo = 0 right after a switch: immediate */
+            } else {
+                int status;
+                double at;
+                char buf[32];
+                root = newt_brentq(violation_tol, &f, lo, hi, 1e-15, 4 * DBL_EPSILON, 100,
+                                   &status, &at);
+                if (status == NEWT_BRENTQ_NAN) {
+                    newt_error(inst, "The function value at x=%s is NaN; solver cannot "
+                               "continue.", newt_repr(at, buf));
+                    return -1;
+                }
+                if (status == NEWT_BRENTQ_SIGNERR) {
+                    newt_error(inst, "f(a) and f(b) must have different signs");
+                    return -1;
+                }
+                if (status == NEWT_BRENTQ_CONVERR) {
+                    newt_error(inst, "Failed to converge after 100 iterations.");
+                    return -1;
+                }
             }
             if (tyre < 0 || root < tau) { /* min over (tau, i): the front tyre on a tie */
                 tau = root;
                 tyre = f.tyre;
             }
         }
-        if (tyre < 0) {
-            for (i = 0; i < NX; i++)
-                x[i] = end[i];
-            return 0;
-        }
         flow(&f, tau, end);
         for (i = 0; i < NX; i++)
             cur[i] = end[i];
         t += tau;
-        mode ^= 1 << tyre;
+        *mode ^= 1 << tyre;
         if (t >= h) {
             for (i = 0; i < NX; i++)
                 x[i] = cur[i];
-            return 0;
+            return k + 1;
         }
     }
     newt_error(inst, "parameter 'tyre_lift_off' = True is invalid: more than %d contact "
@@ -327,10 +422,49 @@ static int substep(NewtInstance *inst, Cache *c, double *x, const double *in6, d
     return -1;
 }
 
+/* Discretisation._step_lift_off over n sub-steps of h; 0, or -1 after newt_error */
+static int step_lift_off(NewtInstance *inst, Cache *c, double *x, const double *in6, double dt,
+                         double n, double h)
+{
+    int mode = mode_of(c, x, in6), resolves = 0, switches = 0, i;
+    double k;
+    for (k = 0.0; k < n; k += 1.0) {
+        const Slot *s = stack_for(inst, c, h, mode);
+        double u[NU], next[NX];
+        int hit = 0, m;
+        if (!s)
+            return -1;
+        inputs_for(c, in6, mode, u);
+        for (i = 0; i < NG && !hit; i++) /* (r[8:] > lim).any() */
+            hit = dot8(s->gx + NX * i, x) + dot8(s->gu + NU * i, u) > s->lim[i];
+        if (!hit) {
+            apply(s->ad, s->bd, x, u, next);
+            for (i = 0; i < NX; i++)
+                x[i] = next[i];
+            continue;
+        }
+        if (++resolves > MAX_RESOLVES) {
+            newt_error(inst, "more than %d sub-steps with a contact change in a step of %g s "
+                       "with tyre_lift_off: use shorter steps", MAX_RESOLVES, dt);
+            return -1;
+        }
+        m = resolve(inst, c, x, in6, h, &mode);
+        if (m < 0)
+            return -1;
+        switches += m;
+        if (switches > MAX_STEP_SWITCHES) {
+            newt_error(inst, "more than %d contact switches in a step of %g s with "
+                       "tyre_lift_off: use shorter steps", MAX_STEP_SWITCHES, dt);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 /* Discretisation.step */
 static int step(NewtInstance *inst, Cache *c, double *x, const double *in6, double dt)
 {
-    double q, n, h, k;
+    double q, n;
     if (!c->lift_off) {
         double u[NU], next[NX];
         const Slot *s = matrices(inst, c, dt, 0);
@@ -358,11 +492,7 @@ static int step(NewtInstance *inst, Cache *c, double *x, const double *in6, doub
     n = ceil(q);
     if (n < 1.0)
         n = 1.0;
-    h = dt / n;
-    for (k = 0.0; k < n; k += 1.0)
-        if (substep(inst, c, x, in6, h))
-            return -1;
-    return 0;
+    return step_lift_off(inst, c, x, in6, dt, n, dt / n);
 }
 
 /* ---- eigenmodes ---------------------------------------------------------------------------- */

@@ -50,7 +50,15 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from .errors import ParameterError, check_finite, check_positive, lift_off_substeps
+from .errors import (
+    ParameterError,
+    WorkLimitError,
+    check_finite,
+    check_positive,
+    lift_off_substeps,
+    too_many_resolves,
+    too_many_switches,
+)
 
 __all__ = [
     "HalfVehicleParams",
@@ -297,15 +305,25 @@ def outputs(p: HalfVehicleParams, state, inputs, tyre_lift_off: bool = False,
                    N_f - g.N_f0, N_r - g.N_r0, F_r * g.tan_xi_R, cf, cr)
 
 
-def energy(p: HalfVehicleParams, state, y_gf: float = 0.0, y_gr: float = 0.0) -> float:
+def energy(p: HalfVehicleParams, state, y_gf: float = 0.0, y_gr: float = 0.0,
+           tyre_lift_off: bool = False) -> float:
     """Mechanical energy about equilibrium (kinetic + springs + tyres), J. With held road and
-    no external force ``dE/dt = -c_wf (d wt_f/dt)^2 - c_wr (d wt_r/dt)^2``."""
+    no external force ``dE/dt = -c_wf (d wt_f/dt)^2 - c_wr (d wt_r/dt)^2``. With
+    ``tyre_lift_off`` an airborne tyre's potential continues linearly beyond ``N_t0 / k_t``
+    (its force stays ``N_t0``), so the unilateral model's energy obeys the same law."""
     x = np.asarray(state, dtype=float)
     M, _, K, _ = matrices(p)
     q, v = x[:4], x[4:]
     Kt = np.diag([0.0, 0.0, p.k_tf, p.k_tr])
-    yg = np.array([0.0, 0.0, y_gf, y_gr])
-    return float(0.5 * v @ M @ v + 0.5 * q @ (K - Kt) @ q + 0.5 * (q - yg) @ Kt @ (q - yg))
+    if not tyre_lift_off:
+        yg = np.array([0.0, 0.0, y_gf, y_gr])
+        return float(0.5 * v @ M @ v + 0.5 * q @ (K - Kt) @ q + 0.5 * (q - yg) @ Kt @ (q - yg))
+    g = geometry(p)
+    E = float(0.5 * v @ M @ v + 0.5 * q @ (K - Kt) @ q)
+    for d, k_t, N0 in ((q[2] - y_gf, p.k_tf, g.N_f0), (q[3] - y_gr, p.k_tr, g.N_r0)):
+        d0 = N0 / k_t
+        E += 0.5 * k_t * d * d if d <= d0 else 0.5 * N0 * d0 + N0 * (d - d0)
+    return E
 
 
 def steady_state(p: HalfVehicleParams, a: float = 0.0, F_D: float = 0.0, F_r: float = 0.0,
@@ -331,13 +349,28 @@ class Discretisation:
     """Exact zero-order-hold stepping (inputs held over each step) with optional lift-off.
 
     ``(Ad, Bd)`` per step size and contact mode come from one matrix exponential and are cached.
-    With lift-off, steps are split into sub-steps no longer than ``detect_dt``; a contact change
-    inside one is located by root finding on the exact flow (as ``quarter_car``). A lift-off
-    step needing more than ``MAX_SUBSTEPS`` sub-steps raises :class:`WorkLimitError` (every FMU
-    call stays short; the native twin has the same bound and message).
+    With lift-off, steps are split into sub-steps no longer than ``detect_dt`` and each tyre's
+    contact is detected as in ``quarter_car``: the gap of both tyres is sampled at the
+    ``SAMPLES`` points ``linspace(0, h, SAMPLES + 1)[1:]`` of the sub-step (so an excursion that
+    starts and ends inside one sub-step is seen too, unless it falls between two samples), and a
+    sub-step where one goes more than ``GAP_TOL`` beyond its boundary is re-done on the exact
+    flow, each switch located by brentq at that tolerance (the new mode then starts on its own
+    side, so the next bracket after a bounce is always a sign change). The sampling costs one
+    cached 24-row product per sub-step: the sub-step's ``(Ad, Bd)`` with, below them, the two
+    gap rows at every sample (``Ad(h/8)^k``, its signs and offsets folded in).
+
+    The work of one lift-off step is bounded as quarter_car's (:class:`WorkLimitError`; the
+    native twin has the same bounds and messages): at most ``MAX_SUBSTEPS`` sub-steps (checked
+    first), ``MAX_RESOLVES`` of them re-done on the exact flow (>= 8 matrix exponentials each)
+    and ``MAX_SWITCHES`` contact switches in all (besides at most 16 in one sub-step, the
+    chattering limit).
     """
 
     MAX_SUBSTEPS = 100_000   # as quarter_car.Discretisation
+    MAX_RESOLVES = 1_000
+    MAX_SWITCHES = 64        # both tyres together
+    GAP_TOL = 1e-13          # m, as quarter_car: a switch is located this far past the boundary
+    SAMPLES = 8              # gap samples per sub-step (quarter_car's per re-done interval)
 
     def __init__(self, p: HalfVehicleParams, dt: float = 1e-3, tyre_lift_off: bool = False,
                  detect_dt: float = 1e-3):
@@ -349,6 +382,7 @@ class Discretisation:
         self._ss = {mode: state_space(p, *mode) for mode in
                     ((False, False), (True, False), (False, True), (True, True))}
         self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._stacks: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._gap0 = (self.geom.N_f0 / p.k_tf, self.geom.N_r0 / p.k_tr)
 
     def matrices(self, dt: float | None = None, mode=(False, False)):
@@ -362,6 +396,38 @@ class Discretisation:
             if len(self._cache) > 64:
                 self._cache.clear()
             self._cache[key] = hit
+        return hit
+
+    def _stack(self, h: float, mode):
+        """Cached ``(S_x, S_u, lim)`` of a lift-off sub-step ``h``: ``r = S_x x + S_u u`` holds
+        the end state (rows 0-7, ``Ad x + Bd u`` float for float: numpy sums each row alike
+        for 8 and 24 rows) and, for sample k = 1..8 and tyre i, ``sign_i (y_ui - y_gi)`` (rows
+        8 + 2 (k - 1) + i; sign -1 airborne); tyre i violates its mode beyond ``GAP_TOL`` at
+        sample k where that row exceeds ``lim``."""
+        key = (h, mode)
+        hit = self._stacks.get(key)
+        if hit is None:
+            Ad, Bd = self.matrices(h, mode)
+            A8, B8 = _zoh(*self._ss[mode], h / self.SAMPLES)
+            P, Q = np.eye(8)[2:4], np.zeros((2, 8))
+            rows_x, rows_u = [], []
+            for k in range(1, self.SAMPLES + 1):
+                if k < self.SAMPLES:  # gap rows of the flow over k h / 8: Ad(h/8)^k
+                    P, Q = P @ A8, Q + P @ B8
+                else:
+                    P, Q = Ad[2:4], Bd[2:4]
+                rows_x.append(P.copy())
+                rows_u.append(Q.copy())
+            Gx, Gu = np.concatenate(rows_x), np.concatenate(rows_u)
+            Gu[0::2, 0] -= 1.0  # the gap is y_u - y_g: the road input's column
+            Gu[1::2, 1] -= 1.0
+            sign = np.array([-1.0 if m else 1.0 for m in mode] * self.SAMPLES)
+            lim = sign * np.array(self._gap0 * self.SAMPLES) + self.GAP_TOL
+            hit = (np.concatenate([Ad, sign[:, None] * Gx]),
+                   np.concatenate([Bd, sign[:, None] * Gu]), lim)
+            if len(self._stacks) > 64:
+                self._stacks.clear()
+            self._stacks[key] = hit
         return hit
 
     def _u(self, inputs, mode):
@@ -383,48 +449,87 @@ class Discretisation:
         if not self.tyre_lift_off:
             Ad, Bd = self.matrices(dt)
             return Ad @ x + Bd @ self._u(inputs, (False, False))
+        return self._step_lift_off(x, inputs, dt)
+
+    def _step_lift_off(self, x, inputs, dt):
         n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
         h = dt / n
+        mode = self._mode(x, inputs)  # carried through the step, as quarter_car's
+        resolves = switches = 0
         for _ in range(n):
-            x = self._substep(x, inputs, h)
+            Sx, Su, lim = self._stack(h, mode)
+            r = Sx @ x + Su @ self._u(inputs, mode)
+            if not (r[8:] > lim).any():
+                x = r[:8]
+                continue
+            resolves += 1
+            if resolves > self.MAX_RESOLVES:
+                raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
+            x, mode, k = self._resolve(x, h, mode, inputs)
+            switches += k
+            if switches > self.MAX_SWITCHES:
+                raise WorkLimitError(too_many_switches(self.MAX_SWITCHES, dt))
         return x
 
     def _flow(self, x, tau, mode, inputs):
+        """Exact flow over an arbitrary ``tau`` (uncached; used only around contact switches)."""
         if tau <= 0.0:
             return x
         Ad, Bd = _zoh(*self._ss[mode], tau)
         return Ad @ x + Bd @ self._u(inputs, mode)
 
-    def _substep(self, x, inputs, h):
+    def _violation(self, y, i, mode, inputs):
+        """Tyre i's gap beyond its contact boundary in ``mode``: > 0 once it must switch."""
+        gp = y[2 + i] - inputs[i] - self._gap0[i]
+        return -gp if mode[i] else gp
+
+    def _resolve(self, x, h, mode, inputs, max_switches: int = 16):
+        """Propagate ``h`` from ``x`` locating every contact switch inside (sampling as
+        ``quarter_car``'s, brentq on the exact flow at ``GAP_TOL``); returns ``(state, mode,
+        number of switches)``."""
         from scipy.optimize import brentq
 
-        def gap(tau, i, x, mode):
-            y = self._flow(x, tau, mode, inputs)
-            gp = y[2 + i] - inputs[i] - self._gap0[i]
-            return gp if not mode[i] else -gp  # > 0 once tyre i has switched
-
+        tol, ns = self.GAP_TOL, self.SAMPLES
         t = 0.0
-        mode = self._mode(x, inputs)
-        for _ in range(16):
+        for k in range(max_switches):
             rem = h - t
-            end = (self.matrices(rem, mode)[0] @ x + self.matrices(rem, mode)[1]
-                   @ self._u(inputs, mode)) if rem == h else self._flow(x, rem, mode, inputs)
-            if self._mode(end, inputs) == mode:
-                return end
-            taus = []
+            taus = np.linspace(0.0, rem, ns + 1)[1:]
+            if rem == h:
+                Ad, Bd = self.matrices(rem, mode)
+                end = Ad @ x + Bd @ self._u(inputs, mode)
+            else:
+                end = self._flow(x, rem, mode, inputs)
+            v_lo = [self._violation(x, i, mode, inputs) for i in (0, 1)]
+            lo = hi = None
+            prev = 0.0
+            for j, tau in enumerate(taus):
+                y = end if j == ns - 1 else self._flow(x, tau, mode, inputs)
+                v = [self._violation(y, i, mode, inputs) for i in (0, 1)]
+                if max(v) > tol:
+                    lo, hi = prev, tau
+                    break
+                prev, v_lo = tau, v
+            if hi is None:
+                return end, mode, k
+
+            def f(tau, i, x=x, mode=mode):
+                return self._violation(self._flow(x, tau, mode, inputs), i, mode, inputs) - tol
+
+            roots = []
             for i in (0, 1):
-                if gap(rem, i, x, mode) > 0.0:
-                    taus.append((brentq(gap, 0.0, rem, args=(i, x, mode), xtol=1e-14), i))
-            if not taus:
-                return end
-            tau, i = min(taus)
-            x = self._flow(x, tau, mode, inputs)
-            t += tau
-            mode = tuple(not m if k == i else m for k, m in enumerate(mode))
+                if v[i] > tol:
+                    # f(lo) > 0 only at lo = 0 right after a switch: an immediate one
+                    roots.append((lo if v_lo[i] - tol > 0.0 else
+                                  brentq(f, lo, hi, args=(i,), xtol=1e-15,
+                                         rtol=4 * np.finfo(float).eps), i))
+            tau_star, i = min(roots)  # the front tyre on a tie
+            x = self._flow(x, tau_star, mode, inputs)
+            t += tau_star
+            mode = tuple(not m if kk == i else m for kk, m in enumerate(mode))
             if t >= h:
-                return x
-        raise ParameterError("tyre_lift_off", True, f"more than 16 contact switches within {h:g}"
-                             " s: chattering contact (reduce detect_dt)")
+                return x, mode, k + 1
+        raise ParameterError("tyre_lift_off", True, f"more than {max_switches} contact switches "
+                             f"within {h:g} s: chattering contact (reduce detect_dt)")
 
     def outputs(self, state, inputs) -> Outputs:
         return outputs(self.p, state, inputs, self.tyre_lift_off, self.geom)

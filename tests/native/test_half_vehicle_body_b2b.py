@@ -216,15 +216,155 @@ def test_valid_edge_parameters(dirs):
         assert max(ratios.values()) <= TOLERANCE, (params, ratios)
 
 
-def test_bouncing_wheel_same_refusal(dirs):
-    """A 1 g wheel on a 1e8 N/m tyre bounces within a sub-step; the switch located by brentq
-    can lie a rounding error on the old side, so the next bracket has f(0) > 0 and scipy's
-    brentq refuses it: the Python twin's refusal (not the 16-switch chattering message,
-    which it does not reach), and the native twin's alike."""
-    params = {"m_uf": 0.001, "k_tf": 1e8, "c_wf": 0.0, "tyre_lift_off": True}
+def _params(overrides: dict):
+    """HalfVehicleParams of the FMUs' defaults (the half-vehicle set) with ``overrides``."""
+    from newt_physics import half_vehicle as hv
+
+    return hv.HalfVehicleParams.from_mapping({n: overrides.get(n, P[n]) for n in PHYSICS})
+
+
+def _states(run, key: str) -> np.ndarray:
+    rows = np.asarray(run[key])
+    return rows[:, [run["names"].index(n) for n in STATES]]
+
+
+STATES = ("y_s", "theta", "y_uf", "y_ur", "z_s", "omega", "z_uf", "z_ur")
+BOUNCE = {"m_uf": 0.001, "k_tf": 1e8, "c_wf": 0.0, "tyre_lift_off": True}
+
+
+def test_bouncing_wheel_steps_through(dirs):
+    """A 1 g wheel on a 1e8 N/m tyre, kicked by a 1 cm road step, bounces: it lands and leaves
+    again within one sub-step. Before, the landing located by brentq could lie a rounding
+    error on the old side, so the bracket of the next switch had no sign change and both
+    twins failed the step ("f(a) and f(b) must have different signs"). Now each switch is
+    located GAP_TOL past the boundary: both twins step through alike, the front wheel leaves
+    and lands again and again, and the unilateral model's energy (an airborne tyre's
+    potential continued linearly) is the road step's 0.5 k_tf (1 cm)^2 and then only
+    decreases (the rear damper; the front has none)."""
+    from newt_physics import half_vehicle as hv
+
     steps = [(1e-3, {"y_gf": 0.01 if k > 5 else 0.0, "y_gr": 0.0, "a": 0.0, "F_D": 0.0,
                      "F_r": 0.0, "F_link_f": 0.0}) for k in range(50)]
-    assert run_both(dirs, params, steps)["error"] == "f(a) and f(b) must have different signs"
+    run = run_both(dirs, BOUNCE, steps)
+    assert run["error"] is None and len(run["rows_py"]) == 51
+    assert _switches(run, "f") >= 4, "the wheel leaves and lands more than once"
+    assert np.asarray(run["rows_py"])[:, run["names"].index("contact_r")].min() == 1.0
+    agree = Agreement(NAME)
+    ratios = compare(agree, run)
+    agree.report("bouncing 1 g wheel on a 1e8 N/m tyre")
+    assert max(ratios.values()) <= TOLERANCE, ratios
+    p = _params(BOUNCE)
+    for key in ("rows_py", "rows_nat"):
+        E = np.array([hv.energy(p, x, 0.01, 0.0, tyre_lift_off=True)
+                      for x in _states(run, key)[7:]])  # after the road step (step 6)
+        assert E[0] <= 0.5 * 1e8 * 0.01 ** 2 * (1 + 1e-9), (key, E[0])
+        assert np.all(np.diff(E) <= 1e-9 * E[0]), (key, np.max(np.diff(E)))
+        assert E[-1] > 0.9 * E[0], "the undamped front keeps bouncing"
+
+
+def test_too_many_switches_in_a_step_same_refusal(dirs):
+    """The bouncing wheel in one 0.2 s step: more than MAX_SWITCHES = 64 contact switches in
+    it, refused alike (QuarterCar's bound and message)."""
+    steps = [(1e-3, {"y_gf": 0.0, "y_gr": 0.0, "a": 0.0, "F_D": 0.0, "F_r": 0.0,
+                     "F_link_f": 0.0}),
+             (0.2, {"y_gf": 0.01, "y_gr": 0.0, "a": 0.0, "F_D": 0.0, "F_r": 0.0,
+                    "F_link_f": 0.0})]
+    assert run_both(dirs, BOUNCE, steps)["error"] == (
+        "more than 64 contact switches in a step of 0.2 s with tyre_lift_off: use shorter steps")
+
+
+def _brief_excursion():
+    """Steps with a 2 ms road bump under the front tyre, sized (the linear flow scales with
+    it) so that the wheel's rebound on the contact mode's flow peaks 2 um above the lift-off
+    point in the middle of a 1 ms step: ``(steps, index of that step, bump height)``."""
+    from newt_physics import half_vehicle as hv
+
+    p = _params({})
+    lin = hv.Discretisation(p, 1e-3)  # the contact mode's flow: the linear model
+    g0 = hv.geometry(p).N_f0 / p.k_tf
+    y = lin.step(np.zeros(8), (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 2e-3)  # a unit bump
+    Ad, _ = lin.matrices(1e-5)
+    y_uf = []
+    for _ in range(2000):  # 20 ms after it, road level again
+        y = Ad @ y
+        y_uf.append(y[2])
+    k = int(np.argmax(y_uf))
+    d = (g0 + 2e-6) / y_uf[k]
+    still = {"y_gf": 0.0, "y_gr": 0.0, "a": 0.0, "F_D": 0.0, "F_r": 0.0, "F_link_f": 0.0}
+    steps = ([(1e-3, still)] * 3 + [(2e-3, dict(still, y_gf=d))]
+             + [(round((k + 1) * 1e-5 - 0.5e-3, 9), still)] + [(1e-3, still)] * 30)
+    return steps, 5, d
+
+
+def _fine_reference(p, steps, h_fine: float = 1e-5):
+    """Rows (the FMU's outputs) after each step of ``steps`` by Discretisation steps of at
+    most ``h_fine`` (a flight of 0.5 ms spans ~50 of them: trivially detected), and the number
+    of front contact changes at those fine steps."""
+    import math
+
+    from newt_physics import half_vehicle as hv
+
+    d = hv.Discretisation(p, h_fine, tyre_lift_off=True)
+    x = np.zeros(8)
+    u = tuple(steps[0][1][n] for n in INPUTS)
+
+    def row(x, u):
+        o = d.outputs(x, u)
+        return dict(zip(STATES, x, strict=True)) | o._asdict()
+
+    rows, switches, contact = [row(x, u)], 0, True
+    for h, inputs in steps:
+        u = tuple(inputs[n] for n in INPUTS)
+        n = math.ceil(h / h_fine - 1e-9)
+        for _ in range(n):
+            x = d.step(x, u, h / n)
+            c = d.outputs(x, u).contact_f
+            switches += c != contact
+            contact = c
+        rows.append(row(x, u))
+    return rows, switches
+
+
+def test_brief_lift_off_inside_one_sub_step_is_caught(dirs):
+    """A flight of ~0.5 ms that starts and ends inside one 1 ms sub-step (a short sharp bump
+    throws the wheel just over the lift-off point). Before, only the sub-step's end was
+    tested, both ends are in contact, and the step was the contact mode's (linear tyre)
+    flow: the tyre pulled the wheel down. Now the 8 gap samples see it: both twins agree with
+    a reference of 10 us steps and differ from the linear flow."""
+    from newt_physics import half_vehicle as hv
+
+    steps, k, d = _brief_excursion()
+    p = _params({})
+    # the premise: on the contact mode's flow the step starts and ends in contact, the gap
+    # peaks above the lift-off point inside it
+    lin = hv.Discretisation(p, 1e-3)
+    x = np.zeros(8)
+    for h, inputs in steps[:k]:
+        x = lin.step(x, tuple(inputs[n] for n in INPUTS), h)
+    still = tuple(steps[k][1][n] for n in INPUTS)
+    g0 = hv.geometry(p).N_f0 / p.k_tf
+    gap = [lin.step(x, still, tau)[2] - g0 for tau in np.linspace(0.0, 1e-3, 101)[1:]]
+    assert x[2] - g0 < 0.0 and gap[-1] < 0.0 and 1e-6 < max(gap) < 3e-6, (x[2] - g0, gap)
+    ref, switches = _fine_reference(p, steps)
+    assert switches == 2, "the reference: one flight"
+    run = run_both(dirs, {"tyre_lift_off": True}, steps)
+    assert run["error"] is None
+    names = run["names"]
+    ref_rows = [[float(r[n]) for n in names] for r in ref]
+    worst = {}
+    for key in ("rows_py", "rows_nat"):
+        ratios = Agreement(NAME).compare(names, ref_rows, run[key])
+        worst[key] = max(ratios.values())
+    linear = run_both(dirs, {"tyre_lift_off": False}, steps)  # what the old code stepped
+    worst["linear"] = max(Agreement(NAME).compare(names, ref_rows, linear["rows_py"]).values())
+    print(f"\nbrief lift-off ({d * 1e3:.2f} mm bump, 2 ms): max |twin - reference| / range",
+          worst)
+    assert worst["rows_py"] <= 1e-9 and worst["rows_nat"] <= 1e-9, worst
+    assert worst["linear"] > 1e-6, worst
+    agree = Agreement(NAME)
+    ratios = compare(agree, run)
+    agree.report("brief lift-off inside one sub-step")
+    assert max(ratios.values()) <= TOLERANCE, ratios
 
 
 def test_a_long_lift_off_step_is_refused_not_looped(dirs):

@@ -236,6 +236,40 @@ def test_lift_off_matches_reference_and_keeps_loads_non_negative():
     assert lifted
 
 
+def test_unilateral_energy_is_the_linear_one_in_contact_and_continues_linearly():
+    """energy(tyre_lift_off=True): the linear model's in contact; beyond the lift-off point the
+    tyre's potential grows by N_t0 per metre (its force stays N_t0), continuous there."""
+    x = np.array([0.01, 0.004, -0.003, 0.002, 0.1, -0.2, 0.3, 0.0])
+    assert hv.energy(P, x, 0.001, -0.002, tyre_lift_off=True) == pytest.approx(
+        hv.energy(P, x, 0.001, -0.002), rel=1e-14)
+    d0 = G.N_f0 / P.k_tf
+    at, above = x.copy(), x.copy()
+    at[2], above[2] = d0, d0 + 0.01
+    E_at = hv.energy(P, at, tyre_lift_off=True)
+    assert E_at == pytest.approx(hv.energy(P, at), rel=1e-14)
+    suspension = hv.energy(P, above) - hv.energy(P, at) - 0.5 * P.k_tf * (0.01 ** 2
+                                                                         + 2 * 0.01 * d0)
+    assert hv.energy(P, above, tyre_lift_off=True) - E_at == pytest.approx(
+        suspension + G.N_f0 * 0.01, rel=1e-9)
+
+
+def test_lift_off_work_limits():
+    """The bounds of one lift-off step's work (as quarter_car's): MAX_SWITCHES contact switches
+    and MAX_RESOLVES sub-steps re-done on the exact flow, each refused by name."""
+    from newt_physics.errors import WorkLimitError
+
+    dip = (-0.08, 0.0, 0.0, 0.0, 0.0, 0.0)  # the front wheel drops (airborne), lands
+    d = hv.Discretisation(P, tyre_lift_off=True)
+    assert d.outputs(d.step(np.zeros(8), dip, 0.1), dip).contact_f  # landed inside the step
+    d.MAX_SWITCHES = 0
+    with pytest.raises(WorkLimitError, match="more than 0 contact switches in a step of 0.1 s"):
+        d.step(np.zeros(8), dip, 0.1)
+    d = hv.Discretisation(P, tyre_lift_off=True)
+    d.MAX_RESOLVES = 0
+    with pytest.raises(WorkLimitError, match="more than 0 sub-steps with a contact change"):
+        d.step(np.zeros(8), dip, 0.1)
+
+
 def test_rear_anti_lift_of_table_6_1():
     """eq. 6.1 from the Table 6.1 geometry: tan(xi_R) = 200 / (2500 - 1834) = 0.3003.
 
