@@ -237,7 +237,7 @@ static int header(Reader *rd, Record *r)
             if (strcmp(r->buf + r->start[k], rd->names[j]) == 0) rd->index[j] = (long)k;
         if (rd->index[j] < 0)
             return bad_file(rd, "has no column '%s' (header: %s)%s", rd->names[j],
-                            r->nf ? joined : "none", "");
+                            joined[0] ? joined : "none", "");  /* ', '.join(h) or 'none' */
     }
     rd->have_header = 1;
     return 0;

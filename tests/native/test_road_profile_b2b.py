@@ -218,9 +218,7 @@ def test_invalid_parameters_same_message(dirs, params, message):
 
 
 @pytest.mark.parametrize("text", [
-    "", pytest.param(" \n1,2\n", marks=pytest.mark.xfail(strict=True, reason=(
-        "newt_table (N1): a header of one blank name prints '(header: )', Python's "
-        "', '.join(header) or 'none' prints '(header: none)'"))),
+    "", " \n1,2\n", ",\n1,2\n",
     "x,y_g\n", "a,b\n1,2\n", "x;y_g\n1;2\n", "x,y_g\n1,2\n\n\n0.5,3\n",
     'x,"y_g"\n"1","2"\n"3","4e-1"\n', "x,y_g\n1,2,extra\n2\n", "x,y_g\r\n1,2\r\n3,4",
     "x,y_g\n1_000,2\n", "x,y_g\n1__0,2\n", "x,y_g\n0x10,2\n", "x,y_g\n1e999,2\n",
