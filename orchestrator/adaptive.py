@@ -1,9 +1,9 @@
 """Error-controlled macro steps and iterative (strong) coupling (docs/orchestrator.md).
 
 The fixed-step hot loop of :mod:`orchestrator.algorithms` stays as it is; a run with a
-tolerance or with ``coupling='iterative'`` is stepped here, one macro step of variable length
-``H`` at a time, in plain Python/numpy (a few tens of microseconds per step on top of the FMUs;
-the point is to take far fewer steps).
+tolerance or with ``coupling='iterative'`` is stepped by :mod:`.adaptive_master`, one macro
+step of variable length ``H`` at a time (its explicit loop with rollback in the C kernel of
+:mod:`.adaptive_kernel`, the rest in Python/numpy; the point is to take far fewer steps).
 
 Every connected Real input ``u`` of a step is held at the mean over the step of the polynomial
 through the newest samples of its source (extrapolation order k, Jacobi or Gauss-Seidel, as the
