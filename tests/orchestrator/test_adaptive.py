@@ -8,20 +8,15 @@ import sys
 import numpy as np
 import pytest
 
-from mass_lib import build_mass_fmus, mass_reference, mass_ssp  # noqa: E402
+from mass_lib import mass_reference, mass_ssp  # noqa: E402
 from orchestrator import FMUError, SimulationError, simulate  # noqa: E402
 from orchestrator.adaptive import check_settings, mean_weights  # noqa: E402
 from orchestrator.cli import EXIT_CODES  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def mass_fmus(tmp_path_factory):
-    return build_mass_fmus(tmp_path_factory.mktemp("mass_fmus"))
-
-
-@pytest.fixture(scope="module")
-def ssp(mass_fmus, tmp_path_factory):
-    return mass_ssp(tmp_path_factory.mktemp("mass") / "sys", mass_fmus)
+def ssp(mass_system):
+    return mass_system
 
 
 def _err(res, params=None, mode="displacement"):

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from mass_lib import build_mass_fmus, mass_ssp
+from mass_lib import mass_ssp
 from orchestrator import SimulationError, adaptive_kernel, simulate
 from orchestrator.adaptive import mean_weights
 
@@ -15,13 +15,8 @@ pytestmark = pytest.mark.skipif(adaptive_kernel.load()[0] is None,
 
 
 @pytest.fixture(scope="module")
-def mass_fmus(tmp_path_factory):
-    return build_mass_fmus(tmp_path_factory.mktemp("mass_fmus"))
-
-
-@pytest.fixture(scope="module")
-def ssp(mass_fmus, tmp_path_factory):
-    return mass_ssp(tmp_path_factory.mktemp("mass") / "sys", mass_fmus)
+def ssp(mass_system):
+    return mass_system
 
 
 def _run(monkeypatch, mode, ssp, **kw):

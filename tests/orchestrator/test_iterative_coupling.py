@@ -7,7 +7,7 @@ converge at all (a clear error, results kept)."""
 import numpy as np
 import pytest
 
-from mass_lib import build_mass_fmus, mass_reference, mass_ssp  # noqa: E402
+from mass_lib import mass_reference, mass_ssp  # noqa: E402
 from orchestrator import SimulationError, simulate  # noqa: E402
 from orchestrator.anderson import FixedPoint  # noqa: E402
 
@@ -17,9 +17,8 @@ STIFF = {"A.k_c": 1e5, "B.k_c": 1e5, "A.c_c": 20.0, "B.c_c": 20.0, "A.c": 5.0, "
 
 
 @pytest.fixture(scope="module")
-def stiff(tmp_path_factory):
-    fmus = build_mass_fmus(tmp_path_factory.mktemp("mass_fmus"))
-    return mass_ssp(tmp_path_factory.mktemp("stiff") / "sys", fmus, params=STIFF)
+def stiff(mass_fmus, tmp_path_factory):
+    return mass_ssp(tmp_path_factory.mktemp("stiff") / "sys", mass_fmus, params=STIFF)
 
 
 def _err(res):
@@ -81,8 +80,7 @@ def test_iterative_with_tolerance(stiff):
     assert res.status == "ok" and _err(res) < 0.25
 
 
-def test_iterative_needs_rollback(tmp_path):
-    fmus = build_mass_fmus(tmp_path / "f")
-    s = mass_ssp(tmp_path / "s", fmus, kinds=("orchtest_mass", "orchtest_mass_fixed"))
+def test_iterative_needs_rollback(mass_fmus, tmp_path):
+    s = mass_ssp(tmp_path / "s", mass_fmus, kinds=("orchtest_mass", "orchtest_mass_fixed"))
     with pytest.raises(SimulationError, match="B cannot get and set its state"):
         simulate(s, step=1e-2, coupling="iterative", progress=False)

@@ -1,0 +1,16 @@
+"""Fixtures shared by the error-controlled master's tests: the two-mass test FMUs (built once
+per session) and their SSP."""
+import pytest
+
+from mass_lib import build_mass_fmus, mass_ssp
+
+
+@pytest.fixture(scope="session")
+def mass_fmus(tmp_path_factory):
+    return build_mass_fmus(tmp_path_factory.mktemp("mass_fmus"))
+
+
+@pytest.fixture(scope="session")
+def mass_system(mass_fmus, tmp_path_factory):
+    """The two masses, displacement-coupled, default parameters."""
+    return mass_ssp(tmp_path_factory.mktemp("mass") / "sys", mass_fmus)
