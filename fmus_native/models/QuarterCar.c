@@ -4,9 +4,11 @@
  * Exact zero-order hold: x(t+h) = e^(A h) x + int_0^h e^(A s) ds B u, both blocks from one
  * matrix exponential of [[A, B], [0, 0]] h (newt_expm = scipy's expm), cached per step size;
  * a step size within 1e-9 (relative) of the last one uses the last one's matrices. With
- * tyre_lift_off the step is split into sub-steps of at most 1 ms, a contact change inside one
- * is located by sampling the exact flow at 8 points and brentq on the gap (tolerance 1e-13 m,
- * at most 16 switches per sub-step), exactly as the Python twin does it.
+ * tyre_lift_off the step is split into sub-steps of at most 1 ms whose gap is looked at in 8
+ * points (the end state, and 7 interior samples by one cached product: the stack's gap rows);
+ * a contact change inside one is located by sampling the exact flow at 8 points and brentq on
+ * the gap (tolerance 1e-13 m, at most 16 switches per sub-step), exactly as the Python twin
+ * does it.
  */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 %g ("1e-05"), not msvcrt's ("1e-005") */
@@ -29,7 +31,9 @@
 #define MAX_SUBSTEPS 100000
 #define MAX_RESOLVES 1000
 #define MAX_STEP_SWITCHES 64
-#define GAP_TOL 1e-13        /* m, gap tolerance after a switch */
+#define GAP_TOL 1e-13        /* m, Discretisation.GAP_TOL */
+#define SAMPLES 8            /* Discretisation.SAMPLES */
+#define NG (SAMPLES - 1)     /* interior gap rows of a sub-step's stack */
 #define N_SLOTS 8            /* cached (h, mode) matrix pairs */
 
 typedef struct {
@@ -43,6 +47,8 @@ typedef struct {
     double h;
     int airborne, used;
     double m[28]; /* Ad (4x4) then Bd (4x3), row-major: Discretisation._flatten */
+    int stacked;  /* g holds Discretisation._stack's G of (h, airborne) */
+    double g[NG * 8]; /* per interior sample: g_0..g_3, b_0..b_2, lim */
 } Slot;
 
 typedef struct {
@@ -107,8 +113,8 @@ static const Slot *lookup(const Cache *c, double h, int airborne)
     return NULL;
 }
 
-/* Discretisation._flat: cached matrices for step h (round-robin replacement) */
-static const double *flat_for(NewtInstance *inst, Cache *c, double h, int airborne)
+/* Discretisation._flat: the cached slot of step h (round-robin replacement) */
+static Slot *slot_for(NewtInstance *inst, Cache *c, double h, int airborne)
 {
     const Slot *hit;
     Slot *s;
@@ -117,12 +123,13 @@ static const double *flat_for(NewtInstance *inst, Cache *c, double h, int airbor
         return NULL;
     hit = lookup(c, h, airborne);
     if (hit)
-        return hit->m;
+        return (Slot *)hit;
     s = &c->slot[c->next];
     c->next = (c->next + 1) % N_SLOTS;
     s->h = h;
     s->airborne = airborne;
     s->used = 1;
+    s->stacked = 0;
     zoh(c, airborne, h, s->m);
     for (k = 0; k < 28; k++) {
         if (!isfinite(s->m[k])) {
@@ -132,7 +139,58 @@ static const double *flat_for(NewtInstance *inst, Cache *c, double h, int airbor
             return NULL;
         }
     }
-    return s->m;
+    return s;
+}
+
+static const double *flat_for(NewtInstance *inst, Cache *c, double h, int airborne)
+{
+    const Slot *s = slot_for(inst, c, h, airborne);
+    return s ? s->m : NULL;
+}
+
+/* Discretisation._stack: the sub-step's slot with its interior gap rows (sample k = 1..7:
+ * sign (y_u - y_g) on the flow Ad(h/8)^k, sign -1 airborne, summed left to right as the
+ * Python twin's plain floats); NULL after newt_error */
+static const Slot *stack_for(NewtInstance *inst, Cache *c, double h, int airborne)
+{
+    Slot *s = slot_for(inst, c, h, airborne);
+    double m8[28], P[4] = {0.0, 1.0, 0.0, 0.0}, Q[3] = {0.0, 0.0, 0.0}, P2[4], Q2[3];
+    double sign = airborne ? -1.0 : 1.0, lim;
+    int k, j;
+    if (!s || s->stacked)
+        return s;
+    zoh(c, airborne, h / SAMPLES, m8);
+    lim = sign * c->gap0 + GAP_TOL;
+    for (k = 1; k < SAMPLES; k++) {
+        double *row = s->g + 8 * (k - 1);
+        const double *a = m8, *b = m8 + 16; /* a[4 l + j] = A8[l][j], b[3 l + j] = B8[l][j] */
+        for (j = 0; j < 4; j++) /* P, Q = P @ A8, Q + P @ B8 */
+            P2[j] = P[0] * a[j] + P[1] * a[4 + j] + P[2] * a[8 + j] + P[3] * a[12 + j];
+        for (j = 0; j < 3; j++)
+            Q2[j] = Q[j] + (P[0] * b[j] + P[1] * b[3 + j] + P[2] * b[6 + j] + P[3] * b[9 + j]);
+        for (j = 0; j < 4; j++)
+            row[j] = sign * (P[j] = P2[j]);
+        for (j = 0; j < 3; j++)
+            Q[j] = Q2[j];
+        row[4] = sign * (Q[0] - 1.0); /* the gap is y_u - y_g: the road input's column */
+        row[5] = sign * Q[1];
+        row[6] = sign * Q[2];
+        row[7] = lim;
+    }
+    s->stacked = 1;
+    return s;
+}
+
+/* Discretisation._sampled: an interior sample of the stack violates the mode */
+static int sampled(const double *g, const double *s, double u0, double u1, double u2)
+{
+    double x0 = s[0], x1 = s[1], x2 = s[2], x3 = s[3];
+    int k;
+    for (k = 0; k < NG; k++, g += 8)
+        if (g[0] * x0 + g[1] * x1 + g[2] * x2 + g[3] * x3 + g[4] * u0 + g[5] * u1 +
+            g[6] * u2 > g[7])
+            return 1;
+    return 0;
 }
 
 /* Discretisation._apply: 28 multiplications, summed left to right as the Python code */
@@ -311,13 +369,13 @@ static int step_lift_off(NewtInstance *inst, Cache *c, double *s, double y_g, do
     airborne = !in_contact(c, s, y_g);
     for (k = 0.0; k < n; k += 1.0) {
         double u2 = airborne ? F_u - c->N_t0 : F_u, next[4], gap;
-        const double *M = flat_for(inst, c, h, airborne);
+        const Slot *st = stack_for(inst, c, h, airborne);
         int i;
-        if (!M)
+        if (!st)
             return -1;
-        apply(M, s, y_g, F_v, u2, next);
+        apply(st->m, s, y_g, F_v, u2, next);
         gap = next[1] - y_g - c->gap0;
-        if (airborne ? gap < 0.0 : gap > 0.0) {
+        if ((airborne ? gap < 0.0 : gap > 0.0) || sampled(st->g, s, y_g, F_v, u2)) {
             int m;
             for (i = 0; i < 4; i++)
                 next[i] = s[i];

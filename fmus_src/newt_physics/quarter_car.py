@@ -280,7 +280,13 @@ class Discretisation:
     N_t0 : static (total) tyre load, N; only used for ``N_t`` and the lift-off threshold
     detect_dt : with lift-off, steps are split into equal sub-steps no longer than this to look
         for contact changes, which are then located exactly (root of the gap on the exact
-        sub-step flow). Contact episodes shorter than ``detect_dt`` could be missed.
+        sub-step flow, at ``GAP_TOL`` past the boundary). The gap is looked at in the
+        ``SAMPLES`` points ``linspace(0, h, SAMPLES + 1)[1:]`` of every sub-step ``h``, so a
+        flight or a landing that starts and ends inside one is caught too unless it falls
+        between two samples. The interior samples cost one cached product per sub-step (see
+        :meth:`_stack`); the end is the sub-step's own end state, tested as ever (beyond the
+        boundary at all), so a sub-step without a contact change gives the same bits as with
+        the end alone tested.
 
     The work of one lift-off step is bounded (a step beyond it raises :class:`WorkLimitError`
     before or while computing it; shorter steps work): at most ``MAX_SUBSTEPS`` detection
@@ -293,6 +299,8 @@ class Discretisation:
     MAX_SUBSTEPS = 100_000   # ~0.1 s of plain float work
     MAX_RESOLVES = 1_000     # ~1 s at worst (no switch found: 9 exact flows each)
     MAX_SWITCHES = 64        # bouncing at the 20 Hz wheel hop: ~1.5 s of simulated time
+    GAP_TOL = 1e-13          # m: a switch is located this far past the boundary
+    SAMPLES = 8              # gap samples per sub-step and per re-done interval
 
     def __init__(self, p: QuarterCarParams, dt: float, tyre_lift_off: bool = False,
                  N_t0: float = 0.0, detect_dt: float = 1e-3):
@@ -311,6 +319,7 @@ class Discretisation:
         self.B_air = self.B.copy()
         self.B_air[3, 0] = 0.0
         self._cache: dict[tuple, tuple[float, ...]] = {}
+        self._stacks: dict[tuple, tuple] = {}
         self._gap0 = self.N_t0 / p.k_t  # contact while y_u - y_g < N_t0 / k_t
 
     # -- matrices ---------------------------------------------------------------------------
@@ -388,6 +397,46 @@ class Discretisation:
         gap = state[1] - y_g - self._gap0
         return gap < 0.0 or (gap == 0.0 and state[3] <= 0.0)
 
+    def _stack(self, h: float, airborne: bool) -> tuple[tuple[float, ...], tuple]:
+        """Cached ``(M, G)`` of a lift-off sub-step ``h``: ``M`` its :meth:`_flat` matrices, ``G``
+        for the interior samples k = 1 .. SAMPLES - 1 (at ``k h / SAMPLES``) the rows
+        ``(g_0, .., g_3, b_0, b_1, b_2, lim)``: the mode is violated beyond ``GAP_TOL`` at
+        sample k where ``g . x + b . u > lim``. The row is ``sign (y_u - y_g)`` on the flow
+        ``Ad(h / SAMPLES)^k`` (sign -1 airborne), built in plain floats summed left to right
+        (the native twin's order; Python's ``sum`` would compensate)."""
+        key = (h, airborne)
+        hit = self._stacks.get(key)
+        if hit is None:
+            M = self._flat(h, airborne)
+            A8, B8 = _zoh(self.A_air if airborne else self.A, self.B_air if airborne else self.B,
+                          h / self.SAMPLES)
+            a, b = A8.tolist(), B8.tolist()
+            sign = -1.0 if airborne else 1.0
+            lim = sign * self._gap0 + self.GAP_TOL
+            P, Q = [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0]  # the y_u row of the flow so far
+            rows = []
+            for _ in range(1, self.SAMPLES):  # P, Q = P @ A8, Q + P @ B8
+                P, Q = ([P[0] * a[0][j] + P[1] * a[1][j] + P[2] * a[2][j] + P[3] * a[3][j]
+                         for j in range(4)],
+                        [Q[j] + (P[0] * b[0][j] + P[1] * b[1][j] + P[2] * b[2][j]
+                                 + P[3] * b[3][j]) for j in range(3)])
+                # the gap is y_u - y_g: the road input's column
+                rows.append(tuple(sign * v for v in P + [Q[0] - 1.0, Q[1], Q[2]]) + (lim,))
+            hit = (M, tuple(rows))
+            if len(self._stacks) > 64:  # variable step sizes: keep the cache bounded
+                self._stacks.clear()
+            self._stacks[key] = hit
+        return hit
+
+    @staticmethod
+    def _sampled(G: tuple, s, u0: float, u1: float, u2: float) -> bool:
+        """True if an interior sample of :meth:`_stack`'s ``G`` violates the mode."""
+        x0, x1, x2, x3 = s
+        for g0, g1, g2, g3, b0, b1, b2, lim in G:
+            if g0 * x0 + g1 * x1 + g2 * x2 + g3 * x3 + b0 * u0 + b1 * u1 + b2 * u2 > lim:
+                return True
+        return False
+
     def _step_lift_off(self, s, y_g, F_v, F_u, dt):
         n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
         h = dt / n
@@ -395,9 +444,10 @@ class Discretisation:
         resolves = switches = 0
         for _ in range(n):
             u2 = F_u - self.N_t0 if airborne else F_u
-            new = self._apply(self._flat(h, airborne), s, y_g, F_v, u2)
+            M, G = self._stack(h, airborne)
+            new = self._apply(M, s, y_g, F_v, u2)
             gap = new[1] - y_g - self._gap0
-            if (gap < 0.0) if airborne else (gap > 0.0):
+            if ((gap < 0.0) if airborne else (gap > 0.0)) or self._sampled(G, s, y_g, F_v, u2):
                 resolves += 1
                 if resolves > self.MAX_RESOLVES:
                     raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
@@ -421,7 +471,7 @@ class Discretisation:
         flow); returns ``(state, airborne, number of switches)``."""
         from scipy.optimize import brentq
 
-        tol = 1e-13  # m: gap tolerance after a switch (the new mode starts exactly at the boundary)
+        tol = self.GAP_TOL  # the new mode starts on its own side of the boundary
         t = 0.0
         for k in range(max_switches):
             rem = h - t
@@ -432,7 +482,7 @@ class Discretisation:
 
             end = self._flow(s, rem, airborne, y_g, F_v, F_u)
             # Sample the remaining interval so that a brief excursion is bracketed too.
-            taus = np.linspace(0.0, rem, 9)[1:]
+            taus = np.linspace(0.0, rem, self.SAMPLES + 1)[1:]
             hit = None
             prev = 0.0
             for tau in taus:
