@@ -162,6 +162,101 @@ def test_non_finite_output_same_refusal(dirs, lift_off):
     assert run["error"] is not None and "is not finite" in run["error"], run["error"]
 
 
+def _brief_excursion(p, N_t0):
+    """Steps with a 2 ms road bump, sized (the contact mode's flow, the linear model, scales
+    with it) so that the wheel's rebound on that flow peaks 2 um above the lift-off point in
+    the middle of a 1 ms step: ``(steps, index of that step, bump height)``."""
+    from newt_physics import quarter_car as qc
+
+    lin = qc.Discretisation(p, 1e-3)
+    y = lin.step((0.0,) * 4, 1.0, 0.0, 0.0, 2e-3)  # a unit bump
+    y_u = []
+    for _ in range(3000):  # 30 ms after it, road level again
+        y = lin.step(y, 0.0, 0.0, 0.0, 1e-5)
+        y_u.append(y[1])
+    k = int(np.argmax(y_u))
+    d = (N_t0 / p.k_t + 2e-6) / y_u[k]
+    still = {"y_g": 0.0, "F_v": 0.0, "F_u": 0.0}
+    steps = ([(1e-3, still)] * 3 + [(2e-3, dict(still, y_g=d))]
+             + [(round((k + 1) * 1e-5 - 0.5e-3, 9), still)] + [(1e-3, still)] * 30)
+    return steps, 5, d
+
+
+def _fine_reference(p, N_t0, steps, h_fine: float = 1e-5):
+    """Rows (the FMU's outputs) after each step of ``steps`` by lift-off Discretisation steps
+    of at most ``h_fine`` (a flight of 0.5 ms spans ~50 of them: seen at their ends), and the
+    number of contact changes at those fine steps."""
+    from newt_physics import quarter_car as qc
+
+    d = qc.Discretisation(p, h_fine, tyre_lift_off=True, N_t0=N_t0)
+    x = (0.0,) * 4
+
+    def row(x, u):
+        return dict(zip(qc.STATE_NAMES, x, strict=True)) | d.derived_outputs(x, u)._asdict()
+
+    u = tuple(steps[0][1][n] for n in INPUTS)
+    rows, switches, contact = [row(x, u)], 0, True
+    for h, inputs in steps:
+        u = tuple(inputs[n] for n in INPUTS)
+        n = math.ceil(h / h_fine - 1e-9)
+        for _ in range(n):
+            x = d.step(x, *u, h / n)
+            c = d.contact(x, u[0])
+            switches += c != contact
+            contact = c
+        rows.append(row(x, u))
+    return rows, switches
+
+
+def test_brief_lift_off_inside_one_sub_step_is_caught(dirs):
+    """A flight of ~0.5 ms that starts and ends inside one 1 ms sub-step (a short sharp bump
+    throws the wheel just over the lift-off point). Before, only the sub-step's end was
+    tested, both ends are in contact, and the step was the contact mode's (linear tyre) flow:
+    the tyre pulled the wheel down. Now the 7 interior gap samples see it: both twins agree
+    with a reference of 10 us steps and differ from the linear flow."""
+    from newt_physics import quarter_car as qc
+
+    p, N_t0 = qc.QuarterCarParams.from_mapping(P), SCENARIO["N_t0"]
+    steps, k, d = _brief_excursion(p, N_t0)
+    # the premise: on the contact mode's flow the step starts and ends in contact, the gap
+    # peaks above the lift-off point inside it
+    lin = qc.Discretisation(p, 1e-3)
+    x = (0.0,) * 4
+    for h, inputs in steps[:k]:
+        x = lin.step(x, *(inputs[n] for n in INPUTS), h)
+    g0 = N_t0 / p.k_t
+    gap = [lin.step(x, 0.0, 0.0, 0.0, tau)[1] - g0 for tau in np.linspace(0.0, 1e-3, 101)[1:]]
+    assert x[1] - g0 < 0.0 and gap[-1] < 0.0 and 1e-6 < max(gap) < 3e-6, (x[1] - g0, gap)
+    # ... so the sub-step's end alone (the interior samples switched off) misses it: the
+    # unilateral tyre's step is the linear one
+    old = qc.Discretisation(p, 1e-3, tyre_lift_off=True, N_t0=N_t0)
+    old._sampled = lambda *_: False
+    x_old = x_lin = (0.0,) * 4
+    for h, inputs in steps[:k + 1]:
+        u = tuple(inputs[n] for n in INPUTS)
+        x_old, x_lin = old.step(x_old, *u, h), lin.step(x_lin, *u, h)
+    assert np.max(np.abs(np.subtract(x_old, x_lin))) <= 1e-15, (x_old, x_lin)
+    ref, switches = _fine_reference(p, N_t0, steps)
+    assert switches == 2, "the reference: one flight"
+    run = run_both(dirs, SCENARIO, steps)
+    assert run["error"] is None
+    names = run["names"]
+    ref_rows = [[float(r[n]) for n in names] for r in ref]
+    worst = {}
+    for key in ("rows_py", "rows_nat"):
+        worst[key] = max(Agreement(NAME).compare(names, ref_rows, run[key]).values())
+    linear = run_both(dirs, dict(SCENARIO, tyre_lift_off=False), steps)  # what was stepped
+    worst["linear"] = max(Agreement(NAME).compare(names, ref_rows, linear["rows_py"]).values())
+    print(f"\nbrief lift-off ({d * 1e3:.2f} mm bump, 2 ms): max |twin - reference| / range",
+          worst)
+    assert worst["rows_py"] <= 1e-9 and worst["rows_nat"] <= 1e-9, worst
+    assert worst["linear"] > 1e-6, worst
+    agree = Agreement(NAME)
+    ratios = compare(agree, run)
+    agree.report("brief lift-off inside one sub-step")
+    assert max(ratios.values()) <= TOLERANCE, ratios
+
+
 @pytest.fixture(scope="module")
 def newt_expm(tmp_path_factory):
     """fmus_native/lib/newt_expm.c alone as a shared library (the FMUs' compiler flags)."""

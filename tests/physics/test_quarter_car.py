@@ -253,6 +253,24 @@ def test_lift_off_drop_matches_reference_and_is_step_independent():
     assert abs(s[1] - b[5, 1]) > 1e-3
 
 
+def test_lift_off_interior_gap_samples_are_the_exact_flow():
+    """Discretisation._stack's rows (sample k of SAMPLES - 1 interior ones, either mode) give
+    the mode's violation ``sign (y_u - y_g)`` of the exact flow over ``k h / SAMPLES`` and
+    their limit ``sign N_t0 / k_t + GAP_TOL``."""
+    d = Discretisation(P, 1e-3, tyre_lift_off=True, N_t0=N_T0)
+    s, u = (0.004, 0.003, 0.2, -0.7), (0.001, 300.0, -200.0)
+    for airborne in (False, True):
+        h = 0.9e-3
+        _, G = d._stack(h, airborne)
+        assert len(G) == d.SAMPLES - 1
+        sign = -1.0 if airborne else 1.0
+        for k, (*g, lim) in enumerate(G, start=1):
+            y = d._flow(s, k * h / d.SAMPLES, airborne, *u)
+            value = float(np.dot(g, list(s) + [u[0], u[1], u[2] - N_T0 * airborne]))
+            assert value == pytest.approx(sign * (y[1] - u[0]), rel=1e-13, abs=1e-17)
+            assert lim == sign * N_T0 / P.k_t + d.GAP_TOL
+
+
 def test_discretisation_validation():
     with pytest.raises(ParameterError, match="'N_t0'"):
         Discretisation(P, 1e-3, tyre_lift_off=True)
