@@ -36,3 +36,36 @@ int newt_check_positive(NewtInstance *inst, const char *name, double v, const ch
                                 allow_zero ? "must be >= 0" : "must be > 0");
     return 0;
 }
+
+int newt_lift_off_substeps(NewtInstance *inst, double dt, double detect_dt, int max_substeps,
+                           double *n)
+{
+    double q = dt / detect_dt - 1e-9;
+    if (!(q <= max_substeps)) { /* NaN too */
+        char need[400];         /* up to 309 digits */
+        if (isfinite(q))
+            snprintf(need, sizeof need, "%.0f", ceil(q)); /* Python's int: exact digits */
+        else
+            newt_repr(q, need);
+        newt_error(inst, "a step of %g s needs %s contact-detection sub-steps of detect_dt = "
+                   "%g s; at most %d per step with tyre_lift_off (steps <= %g s)", dt, need,
+                   detect_dt, max_substeps, max_substeps * detect_dt);
+        return -1;
+    }
+    *n = ceil(q) < 1.0 ? 1.0 : ceil(q);
+    return 0;
+}
+
+int newt_too_many_resolves(NewtInstance *inst, int limit, double dt)
+{
+    newt_error(inst, "more than %d sub-steps with a contact change in a step of %g s with "
+               "tyre_lift_off: use shorter steps", limit, dt);
+    return -1;
+}
+
+int newt_too_many_switches(NewtInstance *inst, int limit, double dt)
+{
+    newt_error(inst, "more than %d contact switches in a step of %g s with tyre_lift_off: use "
+               "shorter steps", limit, dt);
+    return -1;
+}

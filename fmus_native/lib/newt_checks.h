@@ -18,4 +18,13 @@ int newt_check_finite(NewtInstance *inst, const char *name, double v, const char
 int newt_check_positive(NewtInstance *inst, const char *name, double v, const char *unit,
                         int allow_zero);
 
+/* errors.lift_off_substeps: *n = sub-steps of at most detect_dt for a lift-off step of dt; -1
+ * after newt_error beyond max_substeps (NaN too) */
+int newt_lift_off_substeps(NewtInstance *inst, double dt, double detect_dt, int max_substeps,
+                           double *n);
+
+/* errors.too_many_resolves / too_many_switches (WorkLimitError texts); always return -1 */
+int newt_too_many_resolves(NewtInstance *inst, int limit, double dt);
+int newt_too_many_switches(NewtInstance *inst, int limit, double dt);
+
 #endif

@@ -443,20 +443,14 @@ static int step_lift_off(NewtInstance *inst, Cache *c, double *x, const double *
                 x[i] = next[i];
             continue;
         }
-        if (++resolves > MAX_RESOLVES) {
-            newt_error(inst, "more than %d sub-steps with a contact change in a step of %g s "
-                       "with tyre_lift_off: use shorter steps", MAX_RESOLVES, dt);
-            return -1;
-        }
+        if (++resolves > MAX_RESOLVES)
+            return newt_too_many_resolves(inst, MAX_RESOLVES, dt);
         m = resolve(inst, c, x, in6, h, &mode);
         if (m < 0)
             return -1;
         switches += m;
-        if (switches > MAX_STEP_SWITCHES) {
-            newt_error(inst, "more than %d contact switches in a step of %g s with "
-                       "tyre_lift_off: use shorter steps", MAX_STEP_SWITCHES, dt);
-            return -1;
-        }
+        if (switches > MAX_STEP_SWITCHES)
+            return newt_too_many_switches(inst, MAX_STEP_SWITCHES, dt);
     }
     return 0;
 }
@@ -464,7 +458,7 @@ static int step_lift_off(NewtInstance *inst, Cache *c, double *x, const double *
 /* Discretisation.step */
 static int step(NewtInstance *inst, Cache *c, double *x, const double *in6, double dt)
 {
-    double q, n;
+    double n;
     if (!c->lift_off) {
         double u[NU], next[NX];
         const Slot *s = matrices(inst, c, dt, 0);
@@ -477,21 +471,8 @@ static int step(NewtInstance *inst, Cache *c, double *x, const double *in6, doub
             x[i] = next[i];
         return 0;
     }
-    q = dt / DETECT_DT - 1e-9;
-    if (!(q <= MAX_SUBSTEPS)) {
-        char need[400]; /* up to 309 digits */
-        if (isfinite(q))
-            snprintf(need, sizeof need, "%.0f", ceil(q)); /* Python's int: exact digits */
-        else
-            newt_repr(q, need);
-        newt_error(inst, "a step of %g s needs %s contact-detection sub-steps of detect_dt = "
-                   "%g s; at most %d per step with tyre_lift_off (steps <= %g s)", dt, need,
-                   DETECT_DT, MAX_SUBSTEPS, MAX_SUBSTEPS * DETECT_DT);
+    if (newt_lift_off_substeps(inst, dt, DETECT_DT, MAX_SUBSTEPS, &n))
         return -1;
-    }
-    n = ceil(q);
-    if (n < 1.0)
-        n = 1.0;
     return step_lift_off(inst, c, x, in6, dt, n, dt / n);
 }
 

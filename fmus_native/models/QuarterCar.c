@@ -349,22 +349,10 @@ static int in_contact(const Cache *c, const double *s, double y_g)
 static int step_lift_off(NewtInstance *inst, Cache *c, double *s, double y_g, double F_v,
                          double F_u, double dt)
 {
-    double q = dt / DETECT_DT - 1e-9, n, h, k;
+    double n, h, k;
     int airborne, resolves = 0, switches = 0;
-    if (!(q <= MAX_SUBSTEPS)) { /* NaN too */
-        char need[400]; /* up to 309 digits */
-        if (isfinite(q))
-            snprintf(need, sizeof need, "%.0f", ceil(q)); /* Python's int: exact digits */
-        else
-            newt_repr(q, need);
-        newt_error(inst, "a step of %g s needs %s contact-detection sub-steps of detect_dt = "
-                   "%g s; at most %d per step with tyre_lift_off (steps <= %g s)", dt, need,
-                   DETECT_DT, MAX_SUBSTEPS, MAX_SUBSTEPS * DETECT_DT);
+    if (newt_lift_off_substeps(inst, dt, DETECT_DT, MAX_SUBSTEPS, &n))
         return -1;
-    }
-    n = ceil(q);
-    if (n < 1.0)
-        n = 1.0;
     h = dt / n;
     airborne = !in_contact(c, s, y_g);
     for (k = 0.0; k < n; k += 1.0) {
@@ -379,20 +367,14 @@ static int step_lift_off(NewtInstance *inst, Cache *c, double *s, double y_g, do
             int m;
             for (i = 0; i < 4; i++)
                 next[i] = s[i];
-            if (++resolves > MAX_RESOLVES) {
-                newt_error(inst, "more than %d sub-steps with a contact change in a step of %g "
-                           "s with tyre_lift_off: use shorter steps", MAX_RESOLVES, dt);
-                return -1;
-            }
+            if (++resolves > MAX_RESOLVES)
+                return newt_too_many_resolves(inst, MAX_RESOLVES, dt);
             m = resolve(inst, c, next, h, &airborne, y_g, F_v, F_u);
             if (m < 0)
                 return -1;
             switches += m;
-            if (switches > MAX_STEP_SWITCHES) {
-                newt_error(inst, "more than %d contact switches in a step of %g s with "
-                           "tyre_lift_off: use shorter steps", MAX_STEP_SWITCHES, dt);
-                return -1;
-            }
+            if (switches > MAX_STEP_SWITCHES)
+                return newt_too_many_switches(inst, MAX_STEP_SWITCHES, dt);
         }
         for (i = 0; i < 4; i++)
             s[i] = next[i];
