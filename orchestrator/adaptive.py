@@ -26,8 +26,8 @@ import math
 from fractions import Fraction
 
 from .anderson import ACCELERATIONS
-from .errors import ParameterError, SimulationError
-from .multirate import fixed_step, parse_component_steps, ssd_steps
+from .errors import SimulationError
+from .multirate import own_steps
 
 COUPLINGS = ("explicit", "iterative")
 SAFETY, SHRINK, GROW = 0.9, 0.2, 2.0
@@ -122,25 +122,8 @@ def rollback_support(system):
 def component_rates(system, component_steps=None):
     """``{component index: step in s}`` of the components with their own step (caller, SSD
     annotation or a fixed-step FMU, as :func:`orchestrator.multirate.resolve_steps`)."""
-    given = parse_component_steps(component_steps)
-    names = [c.name for c in system.components]
-    for name in given:
-        if name not in names:
-            raise ParameterError(f"--component-step: unknown component '{name}' (components: "
-                                 f"{', '.join(names)})", component=name)
-    declared = ssd_steps(system.ssd)
-    rates = {}
-    for c in system.components:
-        fixed = fixed_step(c.model_description)
-        step = given.get(c.name, declared.get(c.name, fixed))
-        if step is None:
-            continue
-        if fixed is not None and abs(step - fixed) > 1e-9 * fixed:
-            raise SimulationError(f"component '{c.name}' is a fixed-step FMU (stepSize="
-                                  f"{fixed:g} s) and cannot be stepped at {step:g} s",
-                                  component=c.name)
-        rates[c.index] = step
-    return rates
+    return {c.index: step for c, step, _, _ in own_steps(system, component_steps)
+            if step is not None}
 
 
 def step_quantum(rates, span, names):

@@ -100,6 +100,45 @@ def parse_component_steps(items):
     return out
 
 
+def own_steps(system, component_steps=None):
+    """``[(component, step or None, source, fixed step or None)]`` in component order: the
+    communication step each component has of its own (the caller's, else the SSD annotation's,
+    else a fixed-step FMU's), checked against a fixed-step FMU's own step.
+
+    Raises
+    ------
+    ParameterError
+        unknown component name in ``component_steps``.
+    SimulationError
+        a fixed-step FMU given another step.
+    """
+    given = parse_component_steps(component_steps)
+    names = [c.name for c in system.components]
+    for name in given:
+        if name not in names:
+            raise ParameterError(f"--component-step: unknown component '{name}' (components: "
+                                 f"{', '.join(names)})", component=name)
+    declared = ssd_steps(system.ssd)
+    out = []
+    for c in system.components:
+        fixed = fixed_step(c.model_description)
+        if c.name in given:
+            step, source = given[c.name], "argument"
+        elif c.name in declared:
+            step, source = declared[c.name], "ssd-annotation"
+        elif fixed is not None:
+            step, source = fixed, "fmu-fixed-step"
+        else:
+            step, source = None, None
+        if step is not None and fixed is not None and abs(step - fixed) > _REL * fixed:
+            raise SimulationError(
+                f"component '{c.name}' is a fixed-step FMU (canHandleVariableCommunicationStep"
+                f"Size=false, DefaultExperiment stepSize={fixed:g} s) and cannot be stepped at "
+                f"{step:g} s ({source})", component=c.name)
+        out.append((c, step, source, fixed))
+    return out
+
+
 def resolve_steps(system, h, n_steps, component_steps=None):
     """Step multiple of every component, checked.
 
@@ -128,29 +167,10 @@ def resolve_steps(system, h, n_steps, component_steps=None):
         (or whose step is not a multiple of ``h``), or a run length that is not a whole number
         of a component's steps.
     """
-    given = parse_component_steps(component_steps)
-    names = [c.name for c in system.components]
-    for name in given:
-        if name not in names:
-            raise ParameterError(f"--component-step: unknown component '{name}' (components: "
-                                 f"{', '.join(names)})", component=name)
-    declared = ssd_steps(system.ssd)
     multiples, report = [], {}
-    for c in system.components:
-        fixed = fixed_step(c.model_description)
-        if c.name in given:
-            step, source = given[c.name], "argument"
-        elif c.name in declared:
-            step, source = declared[c.name], "ssd-annotation"
-        elif fixed is not None:
-            step, source = fixed, "fmu-fixed-step"
-        else:
+    for c, step, source, _ in own_steps(system, component_steps):
+        if step is None:
             step, source = h, "base-step"
-        if fixed is not None and abs(step - fixed) > _REL * fixed:
-            raise SimulationError(
-                f"component '{c.name}' is a fixed-step FMU (canHandleVariableCommunicationStep"
-                f"Size=false, DefaultExperiment stepSize={fixed:g} s) and cannot be stepped at "
-                f"{step:g} s ({source})", component=c.name)
         m = round(step / h)
         if m < 1 or abs(m * h - step) > _REL * step:
             what = "fixed step of the FMU" if source == "fmu-fixed-step" else f"step ({source})"
