@@ -20,6 +20,7 @@ from typing import Mapping
 import numpy as np
 
 from .braking import verge_of_skidding
+from .csv_columns import read_columns
 from .errors import ParameterError, check_finite, check_positive
 from .longitudinal import VehicleParams, inverse, propagate, riccati_coefficients, time_to_stop
 
@@ -100,37 +101,14 @@ class TorqueTable:
         Raises :class:`ParameterError` naming the file, row and column of any bad entry.
         """
         path = os.fspath(path)
-        try:
-            fh = open(path, newline="")
-        except OSError as e:
-            raise ParameterError("table_file", path, f"cannot be read: {e.strerror}") from None
-        cols: dict[str, list[float]] = {c: [] for c in _COLUMNS}
-        with fh:
-            reader = csv.DictReader(fh)
-            header = [h.strip() for h in (reader.fieldnames or [])]
-            reader.fieldnames = header
-            for c in _COLUMNS:
-                if c not in header:
-                    raise ParameterError("table_file", path, f"has no column '{c}' "
-                                         f"(header: {', '.join(header) or 'none'})")
-            for row_no, row in enumerate(reader, start=2):
-                for c in _COLUMNS:
-                    txt = (row.get(c) or "").strip()
-                    try:
-                        v = float(txt)
-                    except ValueError:
-                        raise ParameterError("table_file", path, f"row {row_no}, column '{c}': "
-                                             f"{txt!r} is not a number") from None
-                    if not math.isfinite(v):
-                        raise ParameterError("table_file", path, f"row {row_no}, column '{c}': "
-                                             f"{txt!r} is not finite")
-                    cols[c].append(v)
-                if len(cols["time"]) > 1 and cols["time"][-1] <= cols["time"][-2]:
-                    raise ParameterError("table_file", path, f"row {row_no}, column 'time': "
-                                         f"{cols['time'][-1]:g} is not greater than the previous "
-                                         f"{cols['time'][-2]:g}")
-        if not cols["time"]:
-            raise ParameterError("table_file", path, "has no data rows")
+
+        def increasing(row_no, vals, cols):
+            if cols["time"] and vals[0] <= cols["time"][-1]:
+                raise ParameterError("table_file", path, f"row {row_no}, column 'time': "
+                                     f"{vals[0]:g} is not greater than the previous "
+                                     f"{cols['time'][-1]:g}")
+
+        cols = read_columns(path, _COLUMNS, increasing)
         return cls(cols["time"], cols["T_f"], cols["T_r"], source=path)
 
     def write_csv(self, path: str | os.PathLike) -> None:

@@ -5,12 +5,12 @@ of any profile (piecewise linear on a grid of at most ``MAX_GRID_POINTS``); buil
 from __future__ import annotations
 
 import bisect
-import csv
 import math
 import os
 
 import numpy as np
 
+from .csv_columns import read_columns
 from .errors import ParameterError, check_finite, check_positive
 from .road_base import _TWO_PI, MAX_GRID_POINTS, Profile
 
@@ -175,41 +175,15 @@ def read_table_csv(path: str | os.PathLike) -> Table:
         naming the file and row for a missing column, a non-number, NaN/inf, or non-increasing x.
     """
     path = os.fspath(path)
-    try:
-        fh = open(path, newline="")
-    except OSError as e:
-        raise ParameterError("table_file", path, f"cannot be read: {e.strerror}") from None
-    xs: list[float] = []
-    ys: list[float] = []
-    with fh:
-        reader = csv.DictReader(fh)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        reader.fieldnames = header
-        for col in ("x", "y_g"):
-            if col not in header:
-                raise ParameterError("table_file", path, f"has no column '{col}' "
-                                     f"(header: {', '.join(header) or 'none'})")
-        for row_no, row in enumerate(reader, start=2):  # row 1 is the header
-            vals = []
-            for col in ("x", "y_g"):
-                txt = (row.get(col) or "").strip()
-                try:
-                    v = float(txt)
-                except ValueError:
-                    raise ParameterError("table_file", path, f"row {row_no}, column '{col}': "
-                                         f"{txt!r} is not a number") from None
-                if not math.isfinite(v):
-                    raise ParameterError("table_file", path, f"row {row_no}, column '{col}': "
-                                         f"{txt!r} is not finite")
-                vals.append(v)
-            if xs and vals[0] <= xs[-1]:
-                raise ParameterError("table_file", path, f"row {row_no}: x = {vals[0]:g} is not "
-                                     f"greater than the previous x = {xs[-1]:g} (x must increase "
-                                     "strictly)")
-            xs.append(vals[0])
-            ys.append(vals[1])
-    if not xs:
-        raise ParameterError("table_file", path, "has no data rows")
+
+    def increasing(row_no, vals, cols):
+        if cols["x"] and vals[0] <= cols["x"][-1]:
+            raise ParameterError("table_file", path, f"row {row_no}: x = {vals[0]:g} is not "
+                                 f"greater than the previous x = {cols['x'][-1]:g} (x must "
+                                 "increase strictly)")
+
+    cols = read_columns(path, ("x", "y_g"), increasing)
+    xs, ys = cols["x"], cols["y_g"]
     return Table(xs, ys, source=path)
 
 
