@@ -23,7 +23,6 @@ from pathlib import Path
 from newt_cosim import paths
 from newt_cosim import scenario as _scenario
 from newt_cosim.results import read_results
-from newt_cosim.scenario import ADAPTIVE_MAX_STEP
 
 __all__ = ["add_parser", "ensure_ssp", "read_results", "run_main", "reference_main"]
 
@@ -164,8 +163,6 @@ def _run_main(args) -> int:
         from newt_cosim import sine_sweep
 
         args.stop_time = sine_sweep.STOP_TIME  # the sweep run's own duration
-    if getattr(args, "tolerance", None) is not None and args.max_step is None:
-        args.max_step = ADAPTIVE_MAX_STEP
     if args.out is None:
         args.out = str(paths.runs_dir() / time.strftime("newt-%Y%m%d-%H%M%S"))
     code = run_from_args(args)

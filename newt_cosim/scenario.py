@@ -36,9 +36,9 @@ __all__ = ["Scenario", "thesis_scenario", "DEFAULT", "component_values", "TORQUE
 
 TORQUE_TABLE_FILE = DEFAULT_TABLE  # the TorqueProfile FMU's bundled resource (its declaration)
 
-#: Largest macro step of an error-controlled Newt run (``--tolerance``, studies, benchmark): no
-#: step spans the pothole (0.5 m, 18 ms at 100 kph), so at least one sample falls in it and the
-#: error control sees it.
+#: Largest macro step of an error-controlled Newt run (``--tolerance``, studies, benchmark),
+#: written into every Newt SSD as its errorControl annotation: no step spans the pothole
+#: (0.5 m, 18 ms at 100 kph), so at least one sample falls in it and the error control sees it.
 ADAPTIVE_MAX_STEP = 0.010
 
 

@@ -26,11 +26,26 @@ import math
 from fractions import Fraction
 
 from .anderson import ACCELERATIONS
-from .errors import SimulationError
+from .errors import SimulationError, SSPError
 from .multirate import own_steps
 
 COUPLINGS = ("explicit", "iterative")
 SAFETY, SHRINK, GROW = 0.9, 0.2, 2.0
+#: Input extrapolation order of an error-controlled run unless the caller sets one. Order 1
+#: makes the estimated defect O(H^2), so the step grows where the inputs are smooth and the
+#: error falls with the tolerance faster than the step count grows; order 0 (the fixed-step
+#: default) has an O(H) defect that buys accuracy only linearly with steps, and order 2 echoes
+#: a jump for one more step at no gain in accuracy.
+DEFAULT_EXTRAPOLATION = 1
+#: Decades between the largest and the smallest default step: essentially zero, as an ODE
+#: solver's, so that a steep but continuous input (a road edge, a torque ramp) is resolved at
+#: any tolerance instead of ending the run; a jump, which no step resolves, is taken at this
+#: floor (its defect then acts for a negligible time) and marked in the step history.
+MIN_STEP_DECADES = 9
+#: SSD annotation giving a system's default error-control settings, in ``ssd:DefaultExperiment``
+#: (``<ErrorControl maxStep="0.01"/>``): the system's author knows how short an event can be
+#: that no communication point may skip (a co-simulation master sees inputs only there).
+ANNOTATION_TYPE = "org.orchestrator.errorControl"
 STEP_COLUMNS = ("time", "step", "error", "accepted", "limiting", "iterations", "note")
 
 
@@ -62,17 +77,38 @@ def _positive(name, value, allow_none=True):
     return v
 
 
+def ssd_error_control(ssd):
+    """``{"max_step": s}`` from the SSD's errorControl annotation ({} without one)."""
+    out = {}
+    for kind, ann in getattr(ssd, "experiment_annotations", ()):
+        if kind != ANNOTATION_TYPE:
+            continue
+        where = f"DefaultExperiment, Annotation '{ANNOTATION_TYPE}'"
+        child = next((c for c in ann if c.tag.rpartition("}")[2] == "ErrorControl"), None)
+        raw = None if child is None else child.get("maxStep")
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            value = math.nan
+        if not (value > 0 and math.isfinite(value)):
+            raise SSPError(f"needs <ErrorControl maxStep=\"seconds > 0\"/>, got maxStep={raw!r}",
+                           file=ssd.path, element=where)
+        out["max_step"] = value
+    return out
+
+
 def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explicit",
                    coupling_tolerance=1e-6, max_iterations=50, acceleration="anderson",
-                   power_bonds=(), bonds_given=False):
+                   power_bonds=(), bonds_given=False, default_max_step=None):
     """Refuse nonsensical settings before any FMU is loaded; return AdaptiveSettings or None
     (plain fixed-step run). ``bonds_given``: power bonds were asked for explicitly, so a
     fixed-step run takes this master (which measures them) at its fixed step.
 
-    Defaults: ``max_step = (stop - start) / 100`` (a plot of at least 100 points, and no input
-    event shorter than a few percent of the run skipped unseen), ``min_step = max_step / 1e4``
-    (four decades of adaptation; below that the master's own cost dominates), first step
-    ``step`` if given, else ``min(max_step, 100 * min_step)``.
+    Defaults: ``max_step`` = ``default_max_step`` (the SSD's errorControl annotation), else
+    ``(stop - start) / 100`` (a plot of at least 100 points, and no input event shorter than a
+    few percent of the run skipped unseen); ``min_step = max_step / 10**MIN_STEP_DECADES``
+    (essentially zero: see :data:`MIN_STEP_DECADES`); first step ``step`` if given, else
+    ``min(max_step, 100 * min_step)`` with a given ``min_step``, else ``max_step / 100``.
     """
     if coupling not in COUPLINGS:
         raise SimulationError(f"unknown coupling {coupling!r} (use {', '.join(COUPLINGS)})")
@@ -98,15 +134,18 @@ def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explic
         return AdaptiveSettings(None, h0, h0, h0, coupling, ctol, max_iterations,
                                 acceleration, tuple(power_bonds))
     if hmax is None:
-        hmax = span / 100 if hmin is None else max(span / 100, hmin)
+        hmax = _positive("default max step", default_max_step) or span / 100
+        if hmin is not None:
+            hmax = max(hmax, hmin)
+    first = min(hmax, 100 * hmin) if hmin is not None else hmax / 100
     if hmin is None:
-        hmin = hmax / 1e4
+        hmin = hmax / 10 ** MIN_STEP_DECADES
     if hmin > hmax:
         raise SimulationError(f"min step {hmin:g} s is larger than max step {hmax:g} s")
     if hmin > span:
         raise SimulationError(f"min step {hmin:g} s is longer than the run ({span:g} s)")
     if h0 is None:
-        h0 = min(hmax, 100 * hmin)
+        h0 = first
     h0 = min(max(h0, hmin), hmax)
     return AdaptiveSettings(tol, hmin, hmax, h0, coupling, ctol, max_iterations,
                             acceleration, tuple(power_bonds))

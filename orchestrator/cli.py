@@ -72,8 +72,9 @@ def add_run_arguments(parser, ssp_required=True):
     parser.add_argument("--step", type=float, required=False, default=None,
                         help="fixed macro step in s")
     parser.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"), default="jacobi")
-    parser.add_argument("--extrapolation", type=int, choices=(0, 1, 2), default=0,
-                        help="input extrapolation order")
+    parser.add_argument("--extrapolation", type=int, choices=(0, 1, 2), default=None,
+                        help="input extrapolation order (default: 0 at a fixed step, 1 with "
+                             "--tolerance)")
     parser.add_argument("--parameter-set", default=None, metavar="NAME_OR_FILE.ssv",
                         help="resources/NAME.ssv next to the SSD, or a path to an .ssv file")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
@@ -103,9 +104,10 @@ def add_adaptive_arguments(parser):
                    help="variable macro step: relative tolerance of the estimated coupling "
                         "error of every connected input (--step is then the first step)")
     g.add_argument("--min-step", type=float, default=None, metavar="S",
-                   help="smallest macro step (default: max step / 1e4)")
+                   help="smallest macro step (default: max step / 1e9, essentially zero)")
     g.add_argument("--max-step", type=float, default=None, metavar="S",
-                   help="largest macro step (default: run length / 100)")
+                   help="largest macro step (default: the SSD's errorControl annotation, "
+                        "else run length / 100)")
     g.add_argument("--coupling", choices=("explicit", "iterative"), default="explicit",
                    help="iterative: repeat each macro step until the inputs converge")
     g.add_argument("--coupling-tolerance", type=float, default=1e-6, metavar="TOL",

@@ -10,7 +10,14 @@ import time as _time
 import numpy as np
 
 from . import __version__, step_kernel
-from .adaptive import check_settings, component_rates, rollback_support, step_quantum
+from .adaptive import (
+    DEFAULT_EXTRAPOLATION,
+    check_settings,
+    component_rates,
+    rollback_support,
+    ssd_error_control,
+    step_quantum,
+)
 from .algorithms import Master
 from .bonds import ssd_bonds
 from .errors import OrchestratorError, OutputError, SimulationError, SimulationInterrupted
@@ -130,7 +137,7 @@ def _steps(start, stop, step):
     return n
 
 
-def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolation=0,
+def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolation=None,
              parameter_set=None, overrides=None, start_time=None, record=None, out_dir=None,
              progress=None, inputs=None, init_tolerance=1e-10, init_max_iterations=100,
              raise_on_failure=True, component_steps=None, cache=None, tolerance=None,
@@ -148,8 +155,9 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
     step : float
         Fixed macro step; (stop - start) must be a whole number of steps.
     algorithm : {'jacobi', 'gauss-seidel'}
-    extrapolation : {0, 1, 2}
-        Input extrapolation order (see :mod:`orchestrator.algorithms`).
+    extrapolation : {0, 1, 2}, optional
+        Input extrapolation order (see :mod:`orchestrator.algorithms`). Default: 0 at a fixed
+        step, :data:`orchestrator.adaptive.DEFAULT_EXTRAPOLATION` with a ``tolerance``.
     parameter_set : str or path, optional
         ``NAME`` -> ``resources/NAME.ssv`` next to the SSD (or ``NAME.ssv``), or a .ssv path.
     overrides : list of 'Component.variable=value' or mapping, optional
@@ -178,6 +186,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         variable macro steps in ``[min_step, max_step]`` (``step`` is then the first one),
         rejected and redone with rollback when every FMU can get and set its state
         (:mod:`orchestrator.adaptive`; the history is ``result.steps`` and ``steps.csv``).
+        ``max_step`` defaults to the SSD's errorControl annotation, else a hundredth of the
+        run; ``min_step`` to essentially zero (:func:`orchestrator.adaptive.check_settings`).
     coupling : {'explicit', 'iterative'}
         'iterative': every macro step repeated from saved FMU states until the inputs converge
         to ``coupling_tolerance`` (at most ``max_iterations``; ``acceleration`` 'anderson' =
@@ -204,7 +214,11 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         adaptive = check_settings(tolerance, min_step, max_step, step, t0, t1, coupling,
                                   coupling_tolerance, max_iterations, acceleration,
                                   list(power_bonds or ()) + ssd_bonds(ssd),
-                                  bonds_given=bool(power_bonds))
+                                  bonds_given=bool(power_bonds),
+                                  default_max_step=ssd_error_control(ssd).get("max_step"))
+        if extrapolation is None:
+            controlled = adaptive is not None and adaptive.tolerance is not None
+            extrapolation = DEFAULT_EXTRAPOLATION if controlled else 0
         if adaptive is not None and trace_coupling:
             adaptive = dataclasses.replace(adaptive, trace=True)
         if adaptive is not None:

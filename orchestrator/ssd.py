@@ -104,6 +104,8 @@ class SSD:
     start_time: float | None = None
     stop_time: float | None = None
     annotations: list = dataclasses.field(default_factory=list)
+    # (type, element) of the ssd:DefaultExperiment's annotations: a run's default settings
+    experiment_annotations: list = dataclasses.field(default_factory=list)
 
 
 def _err(message, path, el=None, where=None, cls=SSPError):
@@ -252,7 +254,8 @@ def read_ssd(path, display=None):
                system_name=sys_name, components=components, connections=connections,
                units=read_units(root.find(_q("ssd", "Units")), name),
                parameter_bindings=_bindings(system, name, f"System '{sys_name}'"),
-               start_time=start, stop_time=stop, annotations=_annotations(root))
+               start_time=start, stop_time=stop, annotations=_annotations(root),
+               experiment_annotations=_experiment_annotations(root))
 
 
 def _children(el, container, tag):
@@ -346,6 +349,11 @@ def _connection(c, name):
         raise _err("only ssc:LinearTransformation is supported on connections", name, c,
                    where)
     return con
+
+
+def _experiment_annotations(root):
+    de = root.find(_q("ssd", "DefaultExperiment"))
+    return [] if de is None else _annotations(de)
 
 
 def _default_experiment(root, name):

@@ -296,7 +296,15 @@ def _ssd_text(name: str, description: str, components, connections, sources=None
     lines.append("  </ssd:System>")
     used = {u for conns in components.values() for _, _, typ, u in conns if typ == "Real" and u}
     lines += _units_xml("ssd", used, "  ")
-    lines.append(f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.stop_time!r}"/>')
+    # the error-controlled master's largest step (orchestrator.adaptive's errorControl
+    # annotation): the scenario's reason for it is at scenario.ADAPTIVE_MAX_STEP
+    lines += [f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.stop_time!r}">',
+              "    <ssd:Annotations>",
+              '      <ssc:Annotation type="org.orchestrator.errorControl">',
+              f'        <ErrorControl maxStep="{scenario.ADAPTIVE_MAX_STEP!r}"/>',
+              "      </ssc:Annotation>",
+              "    </ssd:Annotations>",
+              "  </ssd:DefaultExperiment>"]
     lines.append("</ssd:SystemStructureDescription>")
     return _HEADER + "\n".join(lines) + "\n"
 

@@ -169,8 +169,6 @@ class NewtApplication(Application):
         for k, v in times.items():
             sim.setdefault(k, v)
         sim.setdefault("step", _scenario.DEFAULT.step)
-        if "tolerance" in sim:   # as newt-cosim run --tolerance: no step spans the pothole
-            sim.setdefault("max_step", _scenario.ADAPTIVE_MAX_STEP)
         if "start_time" in sim and "stop_time" in sim:
             sim["stop_time"] = _whole_steps(sim["start_time"], sim["stop_time"], sim["step"])
         overrides.update(direct)
