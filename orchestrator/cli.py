@@ -3,7 +3,8 @@
 Exit codes (one per error class, see :mod:`orchestrator.errors`):
 0 ok, 1 unexpected internal error, 2 usage error (argparse), 10 other OrchestratorError,
 11 SSPError, 12 UnsafeArchiveError, 13 ConnectionError_, 14 ParameterError, 15 FMUError,
-16 SimulationError, 17 InitialisationError, 18 OutputError, 130 SimulationInterrupted.
+16 SimulationError, 17 InitialisationError, 18 OutputError, 19 ComponentCrashError,
+130 SimulationInterrupted.
 
 Every failure ends with exactly one line on stderr, ``error[<Class>]: <message>``, never a
 traceback; the FMUs' own log messages go to ``manifest.json`` (and to stderr with
@@ -20,7 +21,7 @@ from .errors import OrchestratorError
 EXIT_CODES = {"ok": 0, "internal": 1, "usage": 2, "OrchestratorError": 10, "SSPError": 11,
               "UnsafeArchiveError": 12, "ConnectionError_": 13, "ParameterError": 14,
               "FMUError": 15, "SimulationError": 16, "InitialisationError": 17,
-              "OutputError": 18, "SimulationInterrupted": 130}
+              "OutputError": 18, "ComponentCrashError": 19, "SimulationInterrupted": 130}
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -88,6 +89,11 @@ def add_run_arguments(parser, ssp_required=True):
                         default=[], metavar="C=SECONDS",
                         help="communication step of component C, a whole multiple of --step "
                              "(multi-rate; repeatable)")
+    parser.add_argument("--isolate", action="append", default=[], metavar="COMPONENT",
+                        help="run this FMU in a child process: a crash or hang of it ends the "
+                             "run with a clear error, results kept (repeatable; 'all')")
+    parser.add_argument("--call-timeout", type=float, default=None, metavar="S",
+                        help="kill an isolated component whose FMI call takes over S seconds")
     add_adaptive_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="run folder to write")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
@@ -160,6 +166,8 @@ def run_from_args(args, default_ssp=None):
                        out_dir=args.out, progress=False if args.quiet else None,
                        inputs=inputs or None,
                        component_steps=getattr(args, "component_steps", None) or None,
+                       isolate=getattr(args, "isolate", None) or None,
+                       call_timeout=getattr(args, "call_timeout", None),
                        **adaptive_kwargs(args))
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - one line, not a trace
         return report(exc)

@@ -121,6 +121,23 @@ class InitialisationError(FMUError):
     exit_code = 17
 
 
+class ComponentCrashError(FMUError):
+    """An isolated component's child process died (signal, abort, exit) or was killed after a
+    call timeout (:mod:`orchestrator.isolation`); results up to the last step are kept.
+    ``call``: the FMI call it was executing; ``signal``: the signal's name (None after an
+    exit); ``cause``: 'signal', 'exit' or 'timeout'."""
+    exit_code = 19
+
+    def __init__(self, message, *, call=None, signal=None, cause=None, **kw):
+        super().__init__(message, **kw)
+        self.call, self.signal, self.cause = call, signal, cause
+
+    def to_dict(self):
+        d = super().to_dict()
+        d.update(call=self.call, signal=self.signal, cause=self.cause)
+        return d
+
+
 class SimulationError(OrchestratorError):
     """The co-simulation itself failed: non-finite outputs, bad step settings."""
     exit_code = 16

@@ -126,9 +126,7 @@ class FMUInstance:
                 raise FMUError(f"GUID mismatch: checked {model_description.guid}, extracted "
                                f"{extracted}", file=fmu_path, component=name)
             self.md = md
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._tmp,
-                                 modelIdentifier=md.coSimulation.modelIdentifier,
-                                 instanceName=name)
+            self.fmu = self._slave(md)
         except OrchestratorError:
             self._cleanup()
             raise
@@ -146,6 +144,12 @@ class FMUInstance:
         self.c_set_string = f["fmi2SetString"]
         self.c_do_step = f["fmi2DoStep"]
         self.component = None
+
+    def _slave(self, md):
+        """The FMPy slave of the extracted FMU (an isolated instance loads its proxy)."""
+        return FMU2Slave(guid=md.guid, unzipDirectory=self._tmp,
+                         modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName=self.name)
 
     # ------------------------------------------------------------------ lifecycle
 

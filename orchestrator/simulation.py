@@ -17,6 +17,8 @@ from .errors import OrchestratorError, OutputError, SimulationError, SimulationI
 from .fmu_instance import FMUInstance
 from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
+from .isolation import IsolatedInstance
+from .isolation import resolve as resolve_isolation
 from .multirate import resolve_steps
 from .observers import (
     Recorder,
@@ -97,6 +99,7 @@ class RunSettings:
     quantum: float = None        # the step all of them divide, whether every FMU can roll
     rollback: bool = False       # back, and its stop time
     end_time: float = None
+    isolate: dict = None         # {component: call timeout or None}: run in a child process
 
     @property
     def stop_time(self):
@@ -136,7 +139,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
              raise_on_failure=True, component_steps=None, cache=None, tolerance=None,
              min_step=None, max_step=None, coupling="explicit", coupling_tolerance=1e-6,
              max_iterations=50, acceleration="anderson", power_bonds=None,
-             trace_coupling=False):
+             trace_coupling=False, isolate=None, call_timeout=None):
     """Run a co-simulation of the system in an SSP.
 
     Parameters
@@ -189,6 +192,12 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         Variable-step/iterative runs: keep, per accepted step, the value every connected input
         was held at and its estimated defect (``result.steps['coupling']``; 16 bytes per
         connection and step, so off by default).
+    isolate : list of component names or 'all', optional
+        Run these FMUs in child processes (:mod:`orchestrator.isolation`; also the SSD's
+        ``org.orchestrator.isolation`` annotations): a crash of one becomes a
+        ``ComponentCrashError`` naming component, call, time and signal, results kept.
+    call_timeout : float, optional
+        Seconds an isolated component's FMI call may take before its process is killed.
 
     Returns
     -------
@@ -197,6 +206,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
     wall0 = _time.perf_counter()
     with open_ssp(ssp_path, cache=cache) as pkg:
         ssd, system = _open_system(pkg, parameter_set, overrides)
+        isolated = resolve_isolation(system, isolate, call_timeout)
         t0 = start_time if start_time is not None else (ssd.start_time or 0.0)
         t1 = stop_time if stop_time is not None else ssd.stop_time
         if t1 is None:
@@ -214,7 +224,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
                                           init_tolerance=init_tolerance,
                                           init_max_iterations=init_max_iterations,
                                           progress=progress, cache=cache,
-                                          raise_on_failure=raise_on_failure), wall0=wall0)
+                                          raise_on_failure=raise_on_failure,
+                                          isolate=isolated), wall0=wall0)
         if step is None:
             raise SimulationError("no macro step given")
         n_steps = _steps(float(t0), float(t1), float(step))
@@ -230,7 +241,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
             start_time=float(t0), step=float(step), n_steps=n_steps, algorithm=algorithm,
             extrapolation=extrapolation, step_multiples=tuple(multiples),
             init_tolerance=init_tolerance, init_max_iterations=init_max_iterations,
-            out_dir=out_dir, progress=progress, raise_on_failure=raise_on_failure, cache=cache)
+            out_dir=out_dir, progress=progress, raise_on_failure=raise_on_failure, cache=cache,
+            isolate=isolated)
         return _run(system, pkg, manifest, recorded, sources, settings, wall0)
 
 
@@ -347,9 +359,16 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             # ends with every FMU freed and the run folder written
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old_handlers[sig] = signal.signal(sig, stop)
+        isolate = settings.isolate or {}
+        manifest["settings"]["isolated"] = isolate
         for c in system.components:
-            instances.append(FMUInstance(c.name, c.fmu_path, c.model_description,
-                                         cache=settings.cache, sha256=c.sha256))
+            if c.name in isolate:
+                instances.append(IsolatedInstance(c.name, c.fmu_path, c.model_description,
+                                                  cache=settings.cache, sha256=c.sha256,
+                                                  call_timeout=isolate[c.name]))
+            else:
+                instances.append(FMUInstance(c.name, c.fmu_path, c.model_description,
+                                             cache=settings.cache, sha256=c.sha256))
             stop.check(t0)
         for inst in instances:
             inst.instantiate()

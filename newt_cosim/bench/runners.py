@@ -95,13 +95,13 @@ def _n_steps(stop, h):
 
 # --------------------------------------------------------------------------- ours
 
-def _ours(ssp, ssp_dir, h, stop, algorithm, extrapolation):
+def _ours(ssp, ssp_dir, h, stop, algorithm, extrapolation, isolate=None):
     from orchestrator import simulate
 
     clock = _LoopClock()
     w0 = time.perf_counter()
     res = simulate(ssp, stop_time=stop, step=h, algorithm=algorithm, extrapolation=extrapolation,
-                   progress=clock, record=list(SIGNALS))
+                   progress=clock, record=list(SIGNALS), isolate=isolate)
     wall = time.perf_counter() - w0
     return Run(wall, _n_steps(stop, h), np.asarray(res.time),
                {s: np.asarray(res[s]) for s in SIGNALS}, *clock.times())
@@ -402,6 +402,10 @@ RUNNERS = {
     "ours-jacobi-2": ("ours Jacobi ex2", lambda *a: _ours(*a, "jacobi", 2)),
     "ours-gs-0": ("ours Gauss-Seidel ex0", lambda *a: _ours(*a, "gauss-seidel", 0)),
     "ours-gs-2": ("ours Gauss-Seidel ex2", lambda *a: _ours(*a, "gauss-seidel", 2)),
+    # the cost of running one FMU in a child process (orchestrator.isolation): the same run
+    # as ours-jacobi-0 with QuarterCar isolated, one round trip per macro step
+    "ours-jacobi-0-isolated": ("ours Jacobi ex0, QuarterCar isolated",
+                               lambda *a: _ours(*a, "jacobi", 0, ["QuarterCar"])),
     "ours-adaptive-jacobi-1": ("ours adaptive Jacobi ex1",
                                lambda *a: _ours_adaptive(*a, "jacobi", 1)),
     "ours-adaptive-gs-1": ("ours adaptive G-S ex1",

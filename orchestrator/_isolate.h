@@ -1,0 +1,131 @@
+/* The channel between the isolation proxy (_isolate_proxy.c, loaded by the master in place of an
+ * FMU's library) and the host (_isolate_host.c, a child process that loads the real library).
+ *
+ * One shared-memory Channel per isolated component (a memfd mapped by both). Each side rings the
+ * other's doorbell (a futex word it increments) after posting: the proxy a request, the host its
+ * answer or a log message of the FMU. A waiter spins briefly on the doorbell, then sleeps on the
+ * futex in short slices (between slices the proxy checks that the child lives and the call
+ * timeout; the host that its parent lives). One round trip per FMI call; SetReal values in step
+ * mode travel with the next request, and the Reals read after the previous DoStep are read back
+ * with the next DoStep (prefetch), so a macro step of set + doStep + get is one round trip.
+ */
+#ifndef ORCHESTRATOR_ISOLATE_H
+#define ORCHESTRATOR_ISOLATE_H
+
+#include <stdatomic.h>
+#include <stdint.h>
+
+#include "fmi2Functions.h"
+
+#define ISO_ABI 1
+#define ISO_PAYLOAD (1u << 20)   /* bytes of each payload area (request, answer) */
+#define ISO_MAXP 4096            /* deferred SetReal values */
+#define ISO_MAXB 64              /* deferred SetReal calls */
+#define ISO_MAXPF 4096           /* prefetched Reals */
+
+/* operations: one per forwarded FMI call (names in iso_op_name, also isolation.py) */
+enum {
+    OP_NONE = 0, OP_INSTANTIATE, OP_FREE, OP_SETUP, OP_ENTER_INIT, OP_EXIT_INIT, OP_TERMINATE,
+    OP_RESET, OP_GET_REAL, OP_GET_INTEGER, OP_GET_BOOLEAN, OP_GET_STRING, OP_SET_REAL,
+    OP_SET_INTEGER, OP_SET_BOOLEAN, OP_SET_STRING, OP_DO_STEP, OP_CANCEL_STEP, OP_GET_STATE,
+    OP_SET_STATE, OP_FREE_STATE, OP_STATE_SIZE, OP_SERIALIZE, OP_DESERIALIZE, OP_DIR_DERIV,
+    OP_SET_IN_DERIV, OP_GET_OUT_DERIV, OP_GET_STATUS, OP_GET_REAL_STATUS, OP_GET_INTEGER_STATUS,
+    OP_GET_BOOLEAN_STATUS, OP_GET_STRING_STATUS, OP_DEBUG_LOGGING, OP_COUNT
+};
+
+static const char *const iso_op_names[OP_COUNT] = {
+    "(none)", "fmi2Instantiate", "fmi2FreeInstance", "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset",
+    "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal",
+    "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString", "fmi2DoStep", "fmi2CancelStep",
+    "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative",
+    "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2GetStatus",
+    "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+    "fmi2SetDebugLogging"};
+
+typedef struct {
+    _Atomic uint32_t to_host;        /* doorbell rung by the proxy (request, log read) */
+    _Atomic uint32_t to_proxy;       /* doorbell rung by the host (answer, log message) */
+    _Atomic uint32_t host_sleeping;  /* the host sleeps on to_host: wake it */
+    _Atomic uint32_t proxy_sleeping;
+    _Atomic uint32_t req;            /* sequence number of the posted request */
+    _Atomic uint32_t resp;           /* sequence number of the answered request */
+    _Atomic uint32_t log_pending;    /* the host posted a log message, waits for it to be read */
+    _Atomic int32_t running;         /* op the host is executing (crash reports); -1 none */
+    int32_t abi;
+    int32_t op, status;
+    int32_t failed_op;               /* a deferred SetReal failed: OP_SET_REAL, else OP_NONE */
+    int32_t i0, i1;
+    double d0, d1, d2, d3;
+    uint64_t n0, n1;
+    uint64_t handle;                 /* FMU state handle (the host's pointer) */
+    /* SetReal calls deferred to the next request (applied in order before it) */
+    uint32_t npend, nbatch;
+    uint32_t batch_end[ISO_MAXB];
+    fmi2ValueReference pend_vr[ISO_MAXP];
+    double pend_val[ISO_MAXP];
+    /* Reals the host reads after each DoStep (the proxy learns them from the GetReal after) */
+    uint32_t npf;
+    int32_t pf_status;               /* status of that read, -1 not read */
+    fmi2ValueReference pf_vr[ISO_MAXPF];
+    double pf_val[ISO_MAXPF];
+    /* one log message of the FMU */
+    int32_t log_status;
+    char log_category[128];
+    char log_text[8192];
+    /* payloads: arguments, results */
+    unsigned char req_data[ISO_PAYLOAD];
+    unsigned char resp_data[ISO_PAYLOAD];
+} Channel;
+
+/* ---------------------------------------------------------------- doorbells */
+#include <errno.h>
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <time.h>
+#include <unistd.h>
+
+static inline double iso_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static inline void iso_ring(_Atomic uint32_t *bell, _Atomic uint32_t *sleeping) {
+    atomic_fetch_add(bell, 1);
+    if (atomic_load(sleeping))
+        syscall(SYS_futex, (uint32_t *)bell, FUTEX_WAKE, 1, NULL, NULL, 0);
+}
+
+static inline void iso_relax(void) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    __asm__ __volatile__("yield");
+#endif
+}
+
+/* Wait until *bell differs from seen: spin for spin_s seconds, then sleep on the futex for at
+ * most slice_s. Returns 1 when it changed, 0 after the slice (the caller checks its peer). */
+static inline int iso_wait(_Atomic uint32_t *bell, uint32_t seen, _Atomic uint32_t *sleeping,
+                           double spin_s, double slice_s) {
+    if (atomic_load(bell) != seen) return 1;
+    if (spin_s > 0) {
+        double end = iso_now() + spin_s;
+        int k = 0;
+        while (atomic_load(bell) == seen) {
+            iso_relax();
+            if (++k % 64 == 0 && iso_now() > end) break;
+        }
+        if (atomic_load(bell) != seen) return 1;
+    }
+    struct timespec ts = {(time_t)slice_s, (long)((slice_s - (double)(time_t)slice_s) * 1e9)};
+    atomic_store(sleeping, 1);
+    if (atomic_load(bell) == seen)
+        syscall(SYS_futex, (uint32_t *)bell, FUTEX_WAIT, seen, &ts, NULL, 0);
+    atomic_store(sleeping, 0);
+    return atomic_load(bell) != seen;
+}
+
+#endif

@@ -1,0 +1,658 @@
+/* Isolation proxy: an FMI 2.0 co-simulation library that the master loads in place of an FMU's
+ * own binary (orchestrator/isolation.py). Each instance starts a host process
+ * (_isolate_host.c) that loads the real binary, and forwards every FMI call over a shared-memory
+ * channel (_isolate.h). To the master (the Python loop and the C kernels alike) it is an FMU
+ * with the FMI 2.0 signatures, so nothing in the master changes.
+ *
+ * Before fmi2Instantiate, isolate_configure(host, library, timeout) names the host program,
+ * the real binary and the call timeout for the next instance created on this thread.
+ *
+ * When the host dies (signal, abort, exit) or a call does not return within the timeout (the
+ * host is then killed), the call returns fmi2Fatal after logging what happened; every later
+ * call returns fmi2Fatal at once. isolate_failure() gives the details (how it died, the FMI call
+ * the host was executing, its pid) for the master's error message.
+ *
+ * Deferral and prefetch: in step mode fmi2SetReal only records its values, which travel with
+ * the next request (a failure is then reported by that call, naming fmi2SetReal); the Reals
+ * read by the first fmi2GetReal after an fmi2DoStep are read by the host right after the next
+ * fmi2DoStep too and answered from that copy while no other call intervenes.
+ */
+#define _GNU_SOURCE
+#include <math.h>
+#include <signal.h>
+#include <spawn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <sys/wait.h>
+
+#include "_isolate.h"
+
+extern char **environ;
+
+#define SLICE_S 0.02
+#define SPIN_S 20e-6
+
+enum { ALIVE = 0, EXITED = 1, SIGNALLED = 2, TIMED_OUT = 3, NOT_STARTED = 4 };
+
+typedef struct {
+    Channel *ch;
+    int fd;
+    pid_t pid;
+    int dead;                /* ALIVE or how it ended */
+    int code;                /* exit status or signal number */
+    int dead_op;             /* the call the host was executing */
+    double time;             /* the FMU's simulation time (NaN before fmi2SetupExperiment) */
+    double dead_time;        /* its time when the host died */
+    uint32_t seq, seen;
+    double timeout, spin;
+    fmi2CallbackFunctions cb;
+    char name[256];
+    int step_mode;           /* after fmi2ExitInitializationMode: SetReal deferred */
+    int after_step;          /* no call but gets since the last fmi2DoStep */
+    int pf_valid;            /* ch->pf_val holds this step's Reals */
+    int fatal;               /* the real FMU returned fmi2Fatal: call nothing more */
+    char *strbuf;
+    size_t strcap;
+    fmi2String *strptr;
+    size_t strn;
+} Proxy;
+
+static __thread struct {
+    int set;
+    char host[4096], library[4096];
+    double timeout;
+} config;
+
+int isolate_abi(void) { return ISO_ABI; }
+
+int isolate_configure(const char *host, const char *library, double timeout) {
+    if (!host || !library || strlen(host) >= sizeof config.host
+        || strlen(library) >= sizeof config.library)
+        return -1;
+    strcpy(config.host, host);
+    strcpy(config.library, library);
+    config.timeout = timeout > 0 ? timeout : 0.0;
+    config.set = 1;
+    return 0;
+}
+
+int isolate_failure(fmi2Component c, int *how, int *code, int *op, int *pid, double *time) {
+    Proxy *p = c;
+    if (!p) return -1;
+    *how = p->dead;
+    *code = p->code;
+    *op = p->dead_op;
+    *pid = (int)p->pid;
+    *time = p->dead_time;
+    return 0;
+}
+
+const char *isolate_op_name(int op) {
+    return op >= 0 && op < OP_COUNT ? iso_op_names[op] : "(unknown call)";
+}
+
+/* ---------------------------------------------------------------- logging */
+
+static void plog(Proxy *p, fmi2Status st, const char *fmt, ...) {
+    char buf[1024], out[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    size_t j = 0;                              /* the text is passed as a format: escape % */
+    for (size_t i = 0; buf[i] && j + 2 < sizeof out; i++) {
+        if (buf[i] == '%') out[j++] = '%';
+        out[j++] = buf[i];
+    }
+    out[j] = 0;
+    if (p->cb.logger)
+        p->cb.logger(p->cb.componentEnvironment, p->name, st,
+                     st >= fmi2Error ? "logStatusFatal" : "logStatusWarning", out);
+}
+
+static void deliver_log(Proxy *p) {
+    Channel *ch = p->ch;
+    if (p->cb.logger) {
+        char out[sizeof ch->log_text * 2];
+        size_t j = 0;
+        for (size_t i = 0; ch->log_text[i] && j + 2 < sizeof out; i++) {
+            if (ch->log_text[i] == '%') out[j++] = '%';
+            out[j++] = ch->log_text[i];
+        }
+        out[j] = 0;
+        p->cb.logger(p->cb.componentEnvironment, p->name, ch->log_status, ch->log_category,
+                     out);
+    }
+}
+
+/* ---------------------------------------------------------------- the round trip */
+
+static void reap(Proxy *p, int status) {
+    if (WIFSIGNALED(status)) {
+        p->dead = SIGNALLED;
+        p->code = WTERMSIG(status);
+    } else {
+        p->dead = EXITED;
+        p->code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    }
+}
+
+static fmi2Status died(Proxy *p, int op) {
+    int running = atomic_load(&p->ch->running);
+    p->dead_op = running >= 0 ? running : op;
+    /* the values read with fmi2DoStep are those at its end */
+    p->dead_time = op == OP_DO_STEP && p->dead_op == OP_GET_REAL ? p->ch->d0 + p->ch->d1
+                                                                 : p->time;
+    if (p->dead == TIMED_OUT)
+        plog(p, fmi2Fatal, "%s did not return within %g s: the isolated process (pid %d) was "
+             "killed", iso_op_names[p->dead_op], p->timeout, (int)p->pid);
+    else if (p->dead == SIGNALLED)
+        plog(p, fmi2Fatal, "the isolated process (pid %d) was killed by signal %d (%s) in %s",
+             (int)p->pid, p->code, strsignal(p->code), iso_op_names[p->dead_op]);
+    else
+        plog(p, fmi2Fatal, "the isolated process (pid %d) exited with status %d in %s%s%s",
+             (int)p->pid, p->code, iso_op_names[p->dead_op],
+             p->ch->log_text[0] && op == OP_INSTANTIATE ? ": " : "",
+             op == OP_INSTANTIATE ? p->ch->log_text : "");
+    return fmi2Fatal;
+}
+
+static fmi2Status call(Proxy *p, int op) {
+    Channel *ch = p->ch;
+    if (p->dead) return fmi2Fatal;
+    ch->op = op;
+    uint32_t seq = ++p->seq;
+    atomic_store(&ch->req, seq);
+    iso_ring(&ch->to_host, &ch->host_sleeping);
+    double start = p->timeout > 0 ? iso_now() : 0.0;
+    for (;;) {
+        if (iso_wait(&ch->to_proxy, p->seen, &ch->proxy_sleeping, p->spin, SLICE_S)) {
+            p->seen = atomic_load(&ch->to_proxy);
+            if (atomic_load(&ch->log_pending)) {
+                deliver_log(p);
+                atomic_store(&ch->log_pending, 0);
+                iso_ring(&ch->to_host, &ch->host_sleeping);
+            }
+            if (atomic_load(&ch->resp) == seq) break;
+            continue;
+        }
+        int status;
+        if (waitpid(p->pid, &status, WNOHANG) == p->pid) {
+            reap(p, status);
+            return died(p, op);
+        }
+        if (p->timeout > 0 && iso_now() - start > p->timeout) {
+            kill(p->pid, SIGKILL);
+            waitpid(p->pid, &status, 0);
+            p->dead = TIMED_OUT;
+            p->code = SIGKILL;
+            return died(p, op);
+        }
+    }
+    ch->npend = ch->nbatch = 0;
+    if (ch->failed_op == OP_SET_REAL)
+        plog(p, ch->status, "fmi2SetReal returned status %d (its values were sent with %s)",
+             ch->status, iso_op_names[op]);
+    if (ch->status == fmi2Fatal) p->fatal = 1;
+    return (fmi2Status)ch->status;
+}
+
+/* Any call but a get ends the validity of the prefetched Reals */
+static fmi2Status plain(Proxy *p, int op) {
+    p->pf_valid = 0;
+    p->after_step = 0;
+    return call(p, op);
+}
+
+static int fits(Proxy *p, size_t bytes) {
+    if (bytes <= ISO_PAYLOAD) return 1;
+    plog(p, fmi2Error, "%zu bytes of arguments exceed the isolation channel's %u", bytes,
+         ISO_PAYLOAD);
+    return 0;
+}
+
+static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
+
+#define PROXY(c) Proxy *p = (Proxy *)(c); if (!p) return fmi2Error; \
+    if (p->dead) return fmi2Fatal
+
+/* ---------------------------------------------------------------- FMI 2.0 */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+static size_t put_str(unsigned char *dst, size_t off, const char *s) {
+    size_t len = strlen(s ? s : "") + 1;
+    if (off + len > ISO_PAYLOAD) return (size_t)-1;
+    memcpy(dst + off, s ? s : "", len);
+    return off + len;
+}
+
+static int spawn_host(Proxy *p) {
+    int fd = memfd_create("orchestrator-isolate", MFD_CLOEXEC);
+    if (fd < 0) return -1;
+    if (ftruncate(fd, sizeof(Channel)) != 0) { close(fd); return -1; }
+    p->ch = mmap(NULL, sizeof(Channel), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    if (p->ch == MAP_FAILED) { p->ch = NULL; close(fd); return -1; }
+    p->fd = fd;
+    p->ch->abi = ISO_ABI;
+    atomic_store(&p->ch->running, -1);
+    char fdarg[16], ppid[32];
+    snprintf(fdarg, sizeof fdarg, "%d", 3);
+    snprintf(ppid, sizeof ppid, "%ld", (long)getpid());
+    char *argv[] = {config.host, fdarg, config.library, ppid, NULL};
+    posix_spawn_file_actions_t fa;
+    posix_spawnattr_t at;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawnattr_init(&at);
+    int src = fd;
+    if (src == 3) {                      /* dup2 onto itself would keep FD_CLOEXEC */
+        src = dup(fd);
+        if (src < 0) return -1;
+    }
+    posix_spawn_file_actions_adddup2(&fa, src, 3);
+    sigset_t none, all;
+    sigemptyset(&none);
+    sigfillset(&all);
+    posix_spawnattr_setsigmask(&at, &none);
+    posix_spawnattr_setsigdefault(&at, &all);
+    posix_spawnattr_setflags(&at, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+    int rc = posix_spawn(&p->pid, config.host, &fa, &at, argv, environ);
+    posix_spawn_file_actions_destroy(&fa);
+    posix_spawnattr_destroy(&at);
+    if (src != fd) close(src);
+    return rc == 0 ? 0 : -1;
+}
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                              fmi2String resources, const fmi2CallbackFunctions *cb,
+                              fmi2Boolean visible, fmi2Boolean logging) {
+    Proxy *p = calloc(1, sizeof *p);
+    if (!p) return NULL;
+    if (cb) p->cb = *cb;
+    snprintf(p->name, sizeof p->name, "%s", name ? name : "");
+    if (!config.set) {
+        plog(p, fmi2Error, "the isolation proxy was not configured (isolate_configure)");
+        free(p);
+        return NULL;
+    }
+    config.set = 0;
+    if (type != fmi2CoSimulation) {
+        plog(p, fmi2Error, "the isolation proxy forwards FMI 2.0 co-simulation only");
+        free(p);
+        return NULL;
+    }
+    p->timeout = config.timeout;
+    p->time = p->dead_time = NAN;
+    p->spin = SPIN_S;
+    const char *spin = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
+    if (spin) p->spin = atof(spin) * 1e-6;
+    if (spawn_host(p) != 0) {
+        plog(p, fmi2Error, "cannot start the isolation host %s: %s", config.host,
+             strerror(errno));
+        if (p->ch) munmap(p->ch, sizeof(Channel));
+        if (p->fd > 0) close(p->fd);
+        free(p);
+        return NULL;
+    }
+    p->seen = atomic_load(&p->ch->to_proxy);
+    Channel *ch = p->ch;
+    size_t off = put_str(ch->req_data, 0, name);
+    off = put_str(ch->req_data, off, guid);
+    off = put_str(ch->req_data, off, resources);
+    ch->i0 = visible;
+    ch->i1 = logging;
+    if (off == (size_t)-1 || call(p, OP_INSTANTIATE) > fmi2Warning) {
+        if (!p->dead) {
+            kill(p->pid, SIGKILL);
+            waitpid(p->pid, NULL, 0);
+        }
+        munmap(p->ch, sizeof(Channel));
+        close(p->fd);
+        free(p);
+        return NULL;
+    }
+    return p;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Proxy *p = c;
+    if (!p) return;
+    if (!p->dead) {
+        if (!p->fatal) call(p, OP_FREE);
+        if (!p->dead) {
+            int status;
+            if (p->fatal) kill(p->pid, SIGKILL);
+            waitpid(p->pid, &status, 0);
+        }
+    }
+    munmap(p->ch, sizeof(Channel));
+    close(p->fd);
+    free(p->strbuf);
+    free(p->strptr);
+    free(p);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
+                               const fmi2String cat[]) {
+    PROXY(c);
+    size_t off = 0;
+    for (size_t i = 0; i < n; i++)
+        if ((off = put_str(p->ch->req_data, off, cat[i])) == (size_t)-1) return fmi2Error;
+    p->ch->i0 = on;
+    p->ch->n0 = n;
+    return plain(p, OP_DEBUG_LOGGING);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol,
+                               fmi2Real start, fmi2Boolean stopDefined, fmi2Real stop) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    ch->i0 = tolDefined; ch->d0 = tol; ch->d1 = start; ch->i1 = stopDefined; ch->d2 = stop;
+    p->time = start;
+    return plain(p, OP_SETUP);
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    PROXY(c);
+    return plain(p, OP_ENTER_INIT);
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    PROXY(c);
+    fmi2Status st = plain(p, OP_EXIT_INIT);
+    p->step_mode = st <= fmi2Warning;
+    return st;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    PROXY(c);
+    p->step_mode = 0;
+    return plain(p, OP_TERMINATE);
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    PROXY(c);
+    p->step_mode = 0;
+    return plain(p, OP_RESET);
+}
+
+static fmi2Status get_values(Proxy *p, int op, const fmi2ValueReference vr[], size_t n,
+                             void *out, size_t size) {
+    Channel *ch = p->ch;
+    if (!fits(p, 4 * n) || !fits(p, size * n)) return fmi2Error;
+    memcpy(ch->req_data, vr, 4 * n);
+    ch->n0 = n;
+    fmi2Status st = call(p, op);
+    if (st <= fmi2Warning) memcpy(out, ch->resp_data, size * n);
+    return st;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                       fmi2Real value[]) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    if (p->pf_valid && n == ch->npf && memcmp(vr, ch->pf_vr, 4 * n) == 0) {
+        memcpy(value, ch->pf_val, 8 * n);
+        return (fmi2Status)ch->pf_status;
+    }
+    if (p->after_step && n <= ISO_MAXPF && ch->nbatch == 0) {
+        memcpy(ch->pf_vr, vr, 4 * n);    /* read these after the next fmi2DoStep */
+        ch->npf = (uint32_t)n;
+    }
+    p->after_step = 0;
+    return get_values(p, OP_GET_REAL, vr, n, value, sizeof(fmi2Real));
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          fmi2Integer value[]) {
+    PROXY(c);
+    return get_values(p, OP_GET_INTEGER, vr, n, value, sizeof(fmi2Integer));
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          fmi2Boolean value[]) {
+    PROXY(c);
+    return get_values(p, OP_GET_BOOLEAN, vr, n, value, sizeof(fmi2Boolean));
+}
+
+static fmi2Status take_strings(Proxy *p, size_t n, fmi2String value[]) {
+    Channel *ch = p->ch;
+    size_t len = (size_t)ch->n1;
+    if (len > p->strcap) {
+        char *b = realloc(p->strbuf, len);
+        if (!b) return fmi2Error;
+        p->strbuf = b;
+        p->strcap = len;
+    }
+    memcpy(p->strbuf, ch->resp_data, len);
+    const char *s = p->strbuf;
+    for (size_t i = 0; i < n; i++) {
+        value[i] = s;
+        s += strlen(s) + 1;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                         fmi2String value[]) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    if (!fits(p, 4 * n)) return fmi2Error;
+    memcpy(ch->req_data, vr, 4 * n);
+    ch->n0 = n;
+    fmi2Status st = call(p, OP_GET_STRING);
+    if (st <= fmi2Warning && take_strings(p, n, value) != fmi2OK) return fmi2Error;
+    return st;
+}
+
+static fmi2Status set_values(Proxy *p, int op, const fmi2ValueReference vr[], size_t n,
+                             const void *v, size_t size) {
+    Channel *ch = p->ch;
+    size_t off = align8(4 * n);
+    if (!fits(p, off + size * n)) return fmi2Error;
+    memcpy(ch->req_data, vr, 4 * n);
+    memcpy(ch->req_data + off, v, size * n);
+    ch->n0 = n;
+    return plain(p, op);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                       const fmi2Real value[]) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    p->pf_valid = 0;
+    p->after_step = 0;
+    if (p->step_mode && n <= ISO_MAXP) {
+        if (ch->npend + n > ISO_MAXP || ch->nbatch == ISO_MAXB) {
+            fmi2Status st = call(p, OP_NONE);        /* send what waits first */
+            if (st > fmi2Warning) return st;
+        }
+        memcpy(ch->pend_vr + ch->npend, vr, 4 * n);
+        memcpy(ch->pend_val + ch->npend, value, 8 * n);
+        ch->npend += (uint32_t)n;
+        ch->batch_end[ch->nbatch++] = ch->npend;
+        return fmi2OK;
+    }
+    return set_values(p, OP_SET_REAL, vr, n, value, sizeof(fmi2Real));
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          const fmi2Integer value[]) {
+    PROXY(c);
+    return set_values(p, OP_SET_INTEGER, vr, n, value, sizeof(fmi2Integer));
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          const fmi2Boolean value[]) {
+    PROXY(c);
+    return set_values(p, OP_SET_BOOLEAN, vr, n, value, sizeof(fmi2Boolean));
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                         const fmi2String value[]) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    size_t off = align8(4 * n);
+    if (!fits(p, off)) return fmi2Error;
+    memcpy(ch->req_data, vr, 4 * n);
+    for (size_t i = 0; i < n; i++)
+        if ((off = put_str(ch->req_data, off, value[i])) == (size_t)-1) return fmi2Error;
+    ch->n0 = n;
+    return plain(p, OP_SET_STRING);
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    ch->d0 = t;
+    ch->d1 = h;
+    ch->i0 = noSetPrior;
+    p->time = t;
+    fmi2Status st = plain(p, OP_DO_STEP);
+    if (st <= fmi2Warning) {
+        p->time = t + h;
+        p->after_step = 1;
+        p->pf_valid = ch->npf && ch->pf_status >= 0 && ch->pf_status <= fmi2Warning;
+    }
+    return st;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    PROXY(c);
+    return plain(p, OP_CANCEL_STEP);
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    PROXY(c);
+    p->ch->handle = (uint64_t)(uintptr_t)*state;
+    fmi2Status st = plain(p, OP_GET_STATE);
+    if (st <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)p->ch->handle;
+    return st;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    PROXY(c);
+    p->ch->handle = (uint64_t)(uintptr_t)state;
+    return plain(p, OP_SET_STATE);
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    PROXY(c);
+    p->ch->handle = (uint64_t)(uintptr_t)*state;
+    fmi2Status st = plain(p, OP_FREE_STATE);
+    if (st <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)p->ch->handle;
+    return st;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    PROXY(c);
+    p->ch->handle = (uint64_t)(uintptr_t)state;
+    fmi2Status st = plain(p, OP_STATE_SIZE);
+    if (st <= fmi2Warning) *size = (size_t)p->ch->n1;
+    return st;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
+                                 size_t size) {
+    PROXY(c);
+    if (!fits(p, size)) return fmi2Error;
+    p->ch->handle = (uint64_t)(uintptr_t)state;
+    p->ch->n0 = size;
+    fmi2Status st = plain(p, OP_SERIALIZE);
+    if (st <= fmi2Warning) memcpy(bytes, p->ch->resp_data, size);
+    return st;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
+                                   fmi2FMUstate *state) {
+    PROXY(c);
+    if (!fits(p, size)) return fmi2Error;
+    memcpy(p->ch->req_data, bytes, size);
+    p->ch->n0 = size;
+    fmi2Status st = plain(p, OP_DESERIALIZE);
+    if (st <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)p->ch->handle;
+    return st;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz,
+                                        const fmi2Real dv[], fmi2Real dz[]) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    size_t off = align8(4 * (nu + nz));
+    if (!fits(p, off + 8 * nu) || !fits(p, 8 * nz)) return fmi2Error;
+    memcpy(ch->req_data, u, 4 * nu);
+    memcpy(ch->req_data + 4 * nu, z, 4 * nz);
+    memcpy(ch->req_data + off, dv, 8 * nu);
+    ch->n0 = nu;
+    ch->n1 = nz;
+    fmi2Status st = plain(p, OP_DIR_DERIV);
+    if (st <= fmi2Warning) memcpy(dz, ch->resp_data, 8 * nz);
+    return st;
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    size_t off = align8(4 * n);
+    if (!fits(p, 2 * off + 8 * n)) return fmi2Error;
+    memcpy(ch->req_data, vr, 4 * n);
+    memcpy(ch->req_data + off, order, 4 * n);
+    memcpy(ch->req_data + 2 * off, value, 8 * n);
+    ch->n0 = n;
+    return plain(p, OP_SET_IN_DERIV);
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t n, const fmi2Integer order[], fmi2Real value[]) {
+    PROXY(c);
+    Channel *ch = p->ch;
+    size_t off = align8(4 * n);
+    if (!fits(p, 2 * off) || !fits(p, 8 * n)) return fmi2Error;
+    memcpy(ch->req_data, vr, 4 * n);
+    memcpy(ch->req_data + off, order, 4 * n);
+    ch->n0 = n;
+    fmi2Status st = plain(p, OP_GET_OUT_DERIV);
+    if (st <= fmi2Warning) memcpy(value, ch->resp_data, 8 * n);
+    return st;
+}
+
+static fmi2Status status_of(Proxy *p, int op, fmi2StatusKind s, void *out, size_t size) {
+    p->ch->i0 = s;
+    fmi2Status st = plain(p, op);
+    if (st <= fmi2Warning) memcpy(out, p->ch->resp_data, size);
+    return st;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    PROXY(c);
+    return status_of(p, OP_GET_STATUS, s, value, sizeof *value);
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    PROXY(c);
+    return status_of(p, OP_GET_REAL_STATUS, s, value, sizeof *value);
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    PROXY(c);
+    return status_of(p, OP_GET_INTEGER_STATUS, s, value, sizeof *value);
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    PROXY(c);
+    return status_of(p, OP_GET_BOOLEAN_STATUS, s, value, sizeof *value);
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    PROXY(c);
+    p->ch->i0 = s;
+    fmi2Status st = plain(p, OP_GET_STRING_STATUS);
+    if (st <= fmi2Warning && take_strings(p, 1, value) != fmi2OK) return fmi2Error;
+    return st;
+}

@@ -1,0 +1,315 @@
+"""Out-of-process components: an FMU run in a child process, its FMI calls forwarded.
+
+``simulate(isolate=[...])``, ``--isolate COMPONENT`` (``all``) or the SSD annotation
+``org.orchestrator.isolation`` on a component::
+
+    <ssd:Annotations>
+      <ssc:Annotation type="org.orchestrator.isolation">
+        <Isolation isolated="true" callTimeout="5"/>
+      </ssc:Annotation>
+    </ssd:Annotations>
+
+An isolated component is an :class:`IsolatedInstance`: the same object as an in-process
+:class:`~orchestrator.fmu_instance.FMUInstance` (same extraction, capabilities, logging and
+entry points), except that FMPy loads the *isolation proxy* (``_isolate_proxy.c``) in place of
+the FMU's binary. The proxy is a C library with the FMI 2.0 co-simulation functions: each
+instance starts the host program (``_isolate_host.c``), which loads the real binary in a child
+process, and forwards every call over shared memory (``_isolate.h``; one round trip per macro
+step for inputs, doStep and outputs). So the Python loop, the C step kernel and the
+error-controlled kernel call it exactly as they call an FMU, and FMU state get/set/free (and
+serialisation) is forwarded: an isolated FMU keeps its rollback.
+
+A crash of the child (a signal, ``abort()``, ``exit()``) or a call that does not return within
+``call_timeout`` seconds (the child is then killed) makes that call return fmi2Fatal; the
+master raises :class:`~orchestrator.errors.ComponentCrashError` (exit code 19) naming the
+component, the FMI call, the simulation time and the signal, and the run keeps its results up
+to the last completed step. The child never outlives the master (``PR_SET_PDEATHSIG``) and
+ignores SIGINT/SIGTERM (the master handles them and frees it).
+
+Build: the proxy and the host are compiled on first use into the step kernel's cache
+(:func:`orchestrator.step_kernel.cache_dir`), named by the hash of their sources, the FMI
+headers, flags and platform. Linux only (memfd, futex); elsewhere isolation is refused with a
+clear message, as is an FMU of a kind the proxy does not forward (only FMI 2.0 co-simulation
+today; the kind check is :func:`check_isolatable`).
+"""
+
+import ctypes
+import hashlib
+import math
+import os
+import platform
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import fmpy
+from fmpy.fmi2 import FMU2Slave
+
+from .errors import ComponentCrashError, FMUError, SimulationError, SSPError
+from .fmu_instance import FMUInstance
+from .step_kernel import cache_dir
+
+ANNOTATION_TYPE = "org.orchestrator.isolation"
+ABI = 1
+HERE = Path(__file__).resolve().parent
+SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c")
+CFLAGS = ("-O2", "-std=gnu11", "-Wall")
+ALIVE, EXITED, SIGNALLED, TIMED_OUT = range(4)
+
+_STATE = {}
+
+
+# --------------------------------------------------------------------------- build
+
+def _headers():
+    inc = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (inc / "fmi2Functions.h").is_file():
+        raise FMUError(f"cannot build the isolation proxy: FMI 2.0 headers not found in {inc}")
+    return inc
+
+
+def _build_paths(cc, inc):
+    key = hashlib.sha256()
+    for src in SOURCES:
+        key.update(src.read_bytes())
+    for h in sorted(inc.glob("fmi2*.h")):
+        key.update(h.read_bytes())
+    key.update(repr((CFLAGS, cc, sys.platform, platform.machine(), ABI)).encode())
+    tag = key.hexdigest()[:16]
+    return cache_dir() / f"isolate_proxy-{tag}.so", cache_dir() / f"isolate_host-{tag}"
+
+
+def _compile(cc, inc, target, source, shared):
+    """Compile ``source`` into ``target`` atomically (parallel first uses see a whole file)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=target.name + "-", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    flags = [*CFLAGS, *(("-shared", "-fPIC") if shared else ()), f"-I{inc}", f"-I{HERE}"]
+    try:
+        out = subprocess.run([cc, *flags, "-o", tmp, str(source), "-ldl"],
+                             capture_output=True, text=True, timeout=120)
+        if out.returncode:
+            msg = (out.stderr or out.stdout).strip().splitlines()
+            raise OSError(f"{cc} failed on {source.name}: {msg[0] if msg else out.returncode}")
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def build():
+    """``(proxy library path, host program path)``, compiled on first use; FMUError if the
+    platform cannot isolate or the build fails."""
+    if "paths" in _STATE:
+        return _STATE["paths"]
+    if not sys.platform.startswith("linux"):
+        raise FMUError(f"isolated components need Linux (memfd, futex); this is {sys.platform}")
+    cc = os.environ.get("CC") or "cc"
+    inc = _headers()
+    proxy, host = _build_paths(cc, inc)
+    try:
+        if not (proxy.is_file() and host.is_file()):
+            if shutil.which(cc) is None:
+                raise OSError(f"no C compiler '{cc}' to build the isolation proxy")
+            _compile(cc, inc, host, SOURCES[2], shared=False)
+            _compile(cc, inc, proxy, SOURCES[1], shared=True)
+        lib = ctypes.CDLL(str(proxy))
+        if lib.isolate_abi() != ABI:
+            raise OSError(f"{proxy} has another ABI")
+    except (OSError, subprocess.SubprocessError, AttributeError) as exc:
+        raise FMUError(f"cannot build the isolation proxy: {exc}") from None
+    lib.isolate_configure.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_double]
+    lib.isolate_configure.restype = ctypes.c_int
+    lib.isolate_failure.argtypes = [ctypes.c_void_p] + [ctypes.POINTER(ctypes.c_int)] * 4 \
+        + [ctypes.POINTER(ctypes.c_double)]
+    lib.isolate_failure.restype = ctypes.c_int
+    lib.isolate_op_name.argtypes = [ctypes.c_int]
+    lib.isolate_op_name.restype = ctypes.c_char_p
+    _STATE["paths"] = (proxy, host)
+    _STATE["lib"] = lib
+    return proxy, host
+
+
+# --------------------------------------------------------------------------- which components
+
+def check_isolatable(component):
+    """FMUError unless the proxy can forward this component's interface (FMI 2.0 CS)."""
+    md = component.model_description
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        kind = (f"FMI {md.fmiVersion} "
+                + ("co-simulation" if md.coSimulation is not None else "model exchange"))
+        raise FMUError(f"component '{component.name}' cannot be isolated: the isolation proxy "
+                       f"forwards FMI 2.0 co-simulation only, this is {kind}",
+                       component=component.name)
+
+
+def ssd_isolation(ssd):
+    """``{component: call timeout or None}`` of the components the SSD's
+    ``org.orchestrator.isolation`` annotations isolate."""
+    out = {}
+    for comp in ssd.components.values():
+        for kind, el in comp.annotations:
+            if kind != ANNOTATION_TYPE:
+                continue
+            where = f"Component '{comp.name}', Annotation '{ANNOTATION_TYPE}'"
+            child = next((c for c in el if c.tag.rpartition("}")[2] == "Isolation"), None)
+            if child is None:
+                raise SSPError('needs <Isolation isolated="true" [callTimeout="seconds"]/>',
+                               file=ssd.path, element=where, component=comp.name)
+            flag = (child.get("isolated") or "true").strip().lower()
+            if flag not in ("true", "false", "1", "0"):
+                raise SSPError(f"isolated={child.get('isolated')!r} must be true or false",
+                               file=ssd.path, element=where, component=comp.name)
+            raw = child.get("callTimeout")
+            timeout = None
+            if raw is not None:
+                try:
+                    timeout = float(raw)
+                except ValueError:
+                    timeout = math.nan
+                if not (timeout > 0 and math.isfinite(timeout)):
+                    raise SSPError(f"callTimeout={raw!r} must be a positive number of seconds",
+                                   file=ssd.path, element=where, component=comp.name)
+            if flag in ("true", "1"):
+                out[comp.name] = timeout
+    return out
+
+
+def resolve(system, isolate=None, call_timeout=None):
+    """``{component name: call timeout in s or None}`` of the components to isolate: the
+    caller's (names or ``'all'``, with ``call_timeout``), else the SSD's annotations.
+    Checked before anything is loaded."""
+    names = [c.name for c in system.components]
+    if isinstance(isolate, str):
+        isolate = [isolate]
+    given = [str(n).strip() for n in (isolate or ())]
+    if call_timeout is not None:
+        t = float(call_timeout)
+        if not (t > 0 and math.isfinite(t)):
+            raise SimulationError(f"call timeout {call_timeout!r} must be a positive number of "
+                                  "seconds")
+    out = ssd_isolation(system.ssd)
+    if "all" in given:
+        given = names
+    for n in given:
+        if n not in names:
+            raise SimulationError(f"cannot isolate component '{n}': the system has no such "
+                                  f"component (it has {', '.join(names)})", component=n)
+        out[n] = out.get(n)
+    if call_timeout is not None:
+        if not out:
+            raise SimulationError("a call timeout needs isolated components (--isolate "
+                                  "COMPONENT or all): an in-process FMU call cannot be stopped")
+        out = {n: float(call_timeout) for n in out}
+    for c in system.components:
+        if c.name in out:
+            check_isolatable(c)
+    if out:
+        build()
+    return {n: out[n] for n in names if n in out}
+
+
+# --------------------------------------------------------------------------- the instance
+
+class IsolatedInstance(FMUInstance):
+    """An :class:`~orchestrator.fmu_instance.FMUInstance` whose FMU runs in a child process.
+
+    ``call_timeout``: seconds an FMI call may take before the child is killed (None: no limit;
+    a crash is detected either way)."""
+
+    isolated = True
+
+    def __init__(self, name, fmu_path, model_description, cache=None, sha256=None,
+                 call_timeout=None):
+        self.call_timeout = call_timeout
+        self._proxy, self._host = build()
+        super().__init__(name, fmu_path, model_description, cache=cache, sha256=sha256)
+
+    def _slave(self, md):
+        mid = md.coSimulation.modelIdentifier
+        ext = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" \
+            else ".so"
+        self.real_library = Path(self._tmp) / "binaries" / fmpy.platform / f"{mid}{ext}"
+        if not self.real_library.is_file():
+            raise FMUError(f"no binary {self.real_library.name} for {fmpy.platform}",
+                           component=self.name)
+        return FMU2Slave(guid=md.guid, unzipDirectory=self._tmp, modelIdentifier=mid,
+                         instanceName=self.name, libraryPath=str(self._proxy))
+
+    def instantiate(self, logging_on=True):
+        _STATE["lib"].isolate_configure(str(self._host).encode(),
+                                        str(self.real_library).encode(),
+                                        float(self.call_timeout or 0.0))
+        super().instantiate(logging_on)
+
+    def failure(self):
+        """``None`` while the child lives, else ``(how, code, call, time, pid)``."""
+        if not self.instantiated or self.component is None:
+            return None
+        how, code, op, pid = (ctypes.c_int() for _ in range(4))
+        t = ctypes.c_double()
+        _STATE["lib"].isolate_failure(self.component, ctypes.byref(how), ctypes.byref(code),
+                                      ctypes.byref(op), ctypes.byref(pid), ctypes.byref(t))
+        if how.value == ALIVE:
+            return None
+        call = _STATE["lib"].isolate_op_name(op.value).decode()
+        return how.value, code.value, call, (t.value if math.isfinite(t.value) else None), \
+            pid.value
+
+    def raise_status(self, fname, status, time=None):
+        info = self.failure() if status == 4 else None
+        if info is None:
+            return super().raise_status(fname, status, time)
+        how, code, call, t, pid = info
+        self.failed_status = "fatal"
+        if t is None:
+            t = self.time if time is None else time
+        where = call if call == fname else f"{call} (sent with {fname})"
+        at = f" at t={t:.6g}" if t is not None else ""
+        if how == TIMED_OUT:
+            cause = (f"did not return within {self.call_timeout:g} s (call timeout); the "
+                     f"isolated process (pid {pid}) was killed")
+            sig = "SIGKILL"
+        elif how == SIGNALLED:
+            sig = _signal_name(code)
+            desc = signal.strsignal(code) if hasattr(signal, "strsignal") else None
+            cause = f"the isolated process (pid {pid}) was killed by {sig}" \
+                + (f" ({desc})" if desc else "")
+        else:
+            sig = None
+            cause = f"the isolated process (pid {pid}) exited with status {code}"
+        text = (f"component '{self.name}' {'hung' if how == TIMED_OUT else 'crashed'} in "
+                f"{where}{at}: {cause}")
+        raise ComponentCrashError(text, component=self.name, time=t, status="fatal",
+                                  call=call, signal=sig,
+                                  cause="timeout" if how == TIMED_OUT else
+                                  "signal" if how == SIGNALLED else "exit")
+
+    def close(self, terminate=True):
+        """Terminate (if allowed) and free: the proxy frees the FMU in the child, or, after a
+        crash or fmi2Fatal, only ends the child; its own library is then unloaded as well."""
+        try:
+            if self.instantiated:
+                if terminate and self.failed_status is None:
+                    try:
+                        self.terminate()
+                    except FMUError:
+                        pass
+                self.fmu.fmi2FreeInstance(self.component)
+            if self.fmu is not None:
+                self.fmu.freeLibrary()
+        finally:
+            self.instantiated = False
+            self.fmu = None
+            self._cleanup(reuse=self.failed_status is None)
+
+
+def _signal_name(code):
+    try:
+        return signal.Signals(code).name
+    except ValueError:
+        return f"signal {code}"
