@@ -13,6 +13,7 @@ __version__ = "0.1.0"
 
 from .cache import ExtractionCache
 from .errors import (
+    ComponentCrashError,
     ConnectionError_,
     FMUError,
     InitialisationError,
@@ -33,4 +34,5 @@ from .ssv import read_ssv, write_ssv
 __all__ = ["simulate", "check_system", "SimulationResult", "ExtractionCache", "validate_ssd",
            "open_ssp", "read_ssd", "read_ssv", "write_ssv", "OrchestratorError", "SSPError",
            "UnsafeArchiveError", "ConnectionError_", "ParameterError", "FMUError",
-           "SimulationError", "SimulationInterrupted", "InitialisationError", "OutputError"]
+           "SimulationError", "SimulationInterrupted", "InitialisationError", "OutputError",
+           "ComponentCrashError"]

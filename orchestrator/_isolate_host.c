@@ -1,8 +1,11 @@
 /* Isolation host: a child process that loads one FMU's real shared library and executes the FMI
  * calls the proxy (_isolate_proxy.c) forwards over the shared-memory channel (_isolate.h).
  *
- * usage: isolate_host FD LIBRARY PARENT_PID
- *   FD: the channel's memfd; LIBRARY: the FMU's binary; PARENT_PID: the master's process.
+ * usage: isolate_host FD LIBRARY PARENT_PID [PRELOAD [PYTHONPATH]]
+ *   FD: the channel's memfd; LIBRARY: the FMU's binary; PARENT_PID: the master's process;
+ *   PRELOAD: a library loaded first with its symbols global (libpython for an FMU that embeds
+ *   the interpreter it expects to find in its host, as PythonFMU's do; '' for none);
+ *   PYTHONPATH: that interpreter's module path.
  *
  * A crash of the FMU ends this process (signal, abort, exit): the proxy sees it and reports the
  * call, time and signal. The host ignores SIGINT and SIGTERM (the master handles them and frees
@@ -267,8 +270,8 @@ static void execute(int op) {
 }
 
 int main(int argc, char **argv) {
-    if (argc != 4) {
-        fprintf(stderr, "usage: %s FD LIBRARY PARENT_PID\n", argv[0]);
+    if (argc < 4 || argc > 6) {
+        fprintf(stderr, "usage: %s FD LIBRARY PARENT_PID [PRELOAD [PYTHONPATH]]\n", argv[0]);
         return 2;
     }
     int fd = atoi(argv[1]);
@@ -292,6 +295,11 @@ int main(int argc, char **argv) {
     char cwd[4096];
     int have_cwd = getcwd(cwd, sizeof cwd) != NULL;
     if (slash) { *slash = 0; if (chdir(dir)) { /* keep the current folder */ } }
+    if (argc > 5 && argv[5][0]) setenv("PYTHONPATH", argv[5], 1);
+    if (argc > 4 && argv[4][0] && !dlopen(argv[4], RTLD_NOW | RTLD_GLOBAL)) {
+        snprintf(ch->log_text, sizeof ch->log_text, "%s", dlerror());
+        return 4;
+    }
     void *lib = dlopen(argv[2], RTLD_NOW | RTLD_LOCAL);
     if (have_cwd && chdir(cwd)) { /* keep the library folder */ }
     if (!lib) {

@@ -62,18 +62,24 @@ typedef struct {
 
 static __thread struct {
     int set;
-    char host[4096], library[4096];
+    char host[4096], library[4096], preload[4096], pythonpath[65536];
     double timeout;
 } config;
 
 int isolate_abi(void) { return ISO_ABI; }
 
-int isolate_configure(const char *host, const char *library, double timeout) {
+int isolate_configure(const char *host, const char *library, double timeout,
+                      const char *preload, const char *pythonpath) {
+    if (!preload) preload = "";
+    if (!pythonpath) pythonpath = "";
     if (!host || !library || strlen(host) >= sizeof config.host
-        || strlen(library) >= sizeof config.library)
+        || strlen(library) >= sizeof config.library || strlen(preload) >= sizeof config.preload
+        || strlen(pythonpath) >= sizeof config.pythonpath)
         return -1;
     strcpy(config.host, host);
     strcpy(config.library, library);
+    strcpy(config.preload, preload);
+    strcpy(config.pythonpath, pythonpath);
     config.timeout = timeout > 0 ? timeout : 0.0;
     config.set = 1;
     return 0;
@@ -243,7 +249,8 @@ static int spawn_host(Proxy *p) {
     char fdarg[16], ppid[32];
     snprintf(fdarg, sizeof fdarg, "%d", 3);
     snprintf(ppid, sizeof ppid, "%ld", (long)getpid());
-    char *argv[] = {config.host, fdarg, config.library, ppid, NULL};
+    char *argv[] = {config.host, fdarg, config.library, ppid, config.preload,
+                    config.pythonpath, NULL};
     posix_spawn_file_actions_t fa;
     posix_spawnattr_t at;
     posix_spawn_file_actions_init(&fa);

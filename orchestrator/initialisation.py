@@ -14,7 +14,7 @@ before the first step.
 import logging
 import math
 
-from .errors import FMUError, InitialisationError, SimulationError
+from .errors import ComponentCrashError, FMUError, InitialisationError, SimulationError
 from .graph import gauss_seidel_order
 
 log = logging.getLogger("orchestrator.initialisation")
@@ -56,6 +56,8 @@ def initialise(system, instances, start_time, stop_time=None, tolerance=1e-10,
     try:
         report = _initialise(system, instances, start_time, stop_time, tolerance,
                              max_iterations)
+    except ComponentCrashError:
+        raise                  # the child process of an isolated FMU died: not a refusal
     except FMUError as exc:
         err = InitialisationError(f"initialisation failed: {exc.message}", file=exc.file,
                                   component=exc.component, variable=exc.variable,

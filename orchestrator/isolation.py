@@ -122,7 +122,8 @@ def build():
             raise OSError(f"{proxy} has another ABI")
     except (OSError, subprocess.SubprocessError, AttributeError) as exc:
         raise FMUError(f"cannot build the isolation proxy: {exc}") from None
-    lib.isolate_configure.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_double]
+    lib.isolate_configure.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_double,
+                                      ctypes.c_char_p, ctypes.c_char_p]
     lib.isolate_configure.restype = ctypes.c_int
     lib.isolate_failure.argtypes = [ctypes.c_void_p] + [ctypes.POINTER(ctypes.c_int)] * 4 \
         + [ctypes.POINTER(ctypes.c_double)]
@@ -241,9 +242,13 @@ class IsolatedInstance(FMUInstance):
                          instanceName=self.name, libraryPath=str(self._proxy))
 
     def instantiate(self, logging_on=True):
-        _STATE["lib"].isolate_configure(str(self._host).encode(),
-                                        str(self.real_library).encode(),
-                                        float(self.call_timeout or 0.0))
+        preload, path = _embedded_python(self.md)
+        if _STATE["lib"].isolate_configure(str(self._host).encode(),
+                                           str(self.real_library).encode(),
+                                           float(self.call_timeout or 0.0), preload.encode(),
+                                           path.encode()):
+            raise FMUError(f"component '{self.name}': paths too long for the isolation proxy",
+                           component=self.name)
         super().instantiate(logging_on)
 
     def failure(self):
@@ -306,6 +311,21 @@ class IsolatedInstance(FMUInstance):
             self.instantiated = False
             self.fmu = None
             self._cleanup(reuse=self.failed_status is None)
+
+
+def _embedded_python(md):
+    """``(libpython, module path)`` for an FMU that embeds the Python interpreter and expects
+    its host to have loaded it (PythonFMU's binaries: the master is a Python process, the
+    isolation host is not), else ``('', '')``. FMUError if this Python has no shared library."""
+    if "pythonfmu" not in (md.generationTool or "").lower():
+        return "", ""
+    import sysconfig
+    lib = Path(sysconfig.get_config_var("LIBDIR") or "") / \
+        (sysconfig.get_config_var("LDLIBRARY") or "")
+    if not (sysconfig.get_config_var("Py_ENABLE_SHARED") and lib.is_file()):
+        raise FMUError(f"a PythonFMU FMU ({md.modelName}) can be isolated only with a Python "
+                       "built as a shared library (Py_ENABLE_SHARED); this one is static")
+    return str(lib), os.pathsep.join(p for p in sys.path if p)
 
 
 def _signal_name(code):

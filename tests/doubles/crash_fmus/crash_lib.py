@@ -1,0 +1,39 @@
+"""The crashing C FMU of the isolation tests (``isocrash``) and a two-FMU system around it.
+
+Fixture ``crash_fmu``: ``tests/doubles/crash_fmus/isocrash`` compiled by the C test-double builder
+of ``tests/doubles/c_fmus/build.py`` (FMI 2.0 CS, linux64). ``crash_system(folder, ...)``: the
+orchtest oscillator A driving the crash FMU F (``F.u = A.x``), parameters in an .ssv.
+"""
+from pathlib import Path
+
+import pytest
+
+from orch_testlib import OSC_CONNECTORS, binding, connector, write_ssp
+
+HERE = Path(__file__).resolve().parent
+
+FAULTS = {"none": 0, "segv": 1, "abort": 2, "exit": 3, "hang": 4}
+WHERE = {"doStep": 0, "init": 1, "getReal": 2}
+CONNECTORS = [connector("u", "input", unit="m"), connector("y", "output", unit="m")]
+
+
+@pytest.fixture(scope="session")
+def crash_fmu(tmp_path_factory):
+    from c_fmus.build import build_c_fmu
+    return build_c_fmu(HERE / "isocrash", tmp_path_factory.mktemp("crash_fmus"))
+
+
+def crash_system(folder, crash_fmu, osc_fmu, fault="none", where="doStep", fail_time=0.5,
+                 annotation=""):
+    """A (orchtest oscillator) -> F (isocrash): F.u = A.x; ``annotation``: XML put into F's
+    ssd:Component (e.g. an isolation annotation)."""
+    from orchestrator.ssv import write_ssv
+    folder = Path(folder)
+    (folder / "resources").mkdir(parents=True, exist_ok=True)
+    write_ssv(folder / "resources" / "p.ssv",
+              {"F.fault": FAULTS[fault], "F.where": WHERE[where], "F.fail_time": fail_time,
+               "A.x0": 1.0, "A.k": 1.0, "A.m": 1.0})
+    components = [("A", "osc", OSC_CONNECTORS, ""), ("F", "crash", CONNECTORS, annotation)]
+    return write_ssp(folder, components, [("A", "x", "F", "u")],
+                     fmus={"osc": osc_fmu, "crash": crash_fmu},
+                     bindings=binding("resources/p.ssv"))

@@ -1,0 +1,249 @@
+/* Crashing FMU (FMI 2.0 co-simulation) for the isolation tests (tests/orchestrator/test_isolation.py).
+ *
+ * y = (time at the end of the last step) + u. `fault` picks how the FMU dies, `where` in which call:
+ *   fault 1 segmentation fault (a write through a null pointer)   2 abort()
+ *         3 exit(3)                                              4 endless loop (never returns)
+ *   where 0 fmi2DoStep of the first step ending after fail_time
+ *         1 fmi2ExitInitializationMode
+ *         2 fmi2GetReal after that step
+ * Its state (time, y, u) can be saved, restored and serialised, so the error-controlled master
+ * can roll it back. fmi2Instantiate refuses a GUID other than MODEL_GUID (logged).
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+enum { VR_U = 0, VR_Y, VR_FAIL_TIME, N_REAL };
+enum { VRI_FAULT = 0, VRI_WHERE, N_INT };
+enum { AT_DO_STEP = 0, AT_INIT = 1, AT_GET_REAL = 2 };
+
+typedef struct {
+    double r[N_REAL];
+    double time;
+} State;
+
+typedef struct {
+    State s;
+    int fault, where;
+    int initialised, struck;
+    fmi2CallbackFunctions cb;
+    char name[128];
+} Instance;
+
+static void logmsg(Instance *c, fmi2Status st, const char *fmt, ...) {
+    char buf[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    for (char *q = buf; *q; q++) if (*q == '%') *q = '?';   /* the text is passed as the format */
+    if (c && c->cb.logger) c->cb.logger(c->cb.componentEnvironment, c->name, st, "logStatusError", buf);
+}
+
+static volatile int *volatile nowhere = NULL;
+
+static void strike(Instance *c, const char *call) {
+    logmsg(c, fmi2OK, "%s: fault %d strikes in %s at t=%g", c->name, c->fault, call, c->s.time);
+    switch (c->fault) {
+    case 1: *nowhere = 1; break;
+    case 2: abort();
+    case 3: exit(3);
+    case 4: for (volatile unsigned long k = 0;; k++) { } /* never returns */
+    default: break;
+    }
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
+    (void)c; (void)on; (void)n; (void)cat;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
+    Instance *c;
+    (void)resources; (void)visible; (void)logging;
+    if (type != fmi2CoSimulation) return NULL;
+    if (!guid || strcmp(guid, MODEL_GUID) != 0) {
+        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError",
+                                         "GUID mismatch: this binary is " MODEL_GUID);
+        return NULL;
+    }
+    c = (Instance *)calloc(1, sizeof(Instance));
+    if (!c) return NULL;
+    if (cb) c->cb = *cb;
+    snprintf(c->name, sizeof c->name, "%s", name ? name : "isocrash");
+    c->s.r[VR_FAIL_TIME] = 1e300;
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
+                               fmi2Boolean stopDef, fmi2Real stop) {
+    (void)tolDef; (void)tol; (void)stopDef; (void)stop;
+    ((Instance *)c)->s.time = start;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
+    Instance *c = (Instance *)comp;
+    c->s.r[VR_Y] = c->s.time + c->s.r[VR_U];
+    c->initialised = 1;
+    if (c->where == AT_INIT) strike(c, "fmi2ExitInitializationMode");
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { (void)c; return fmi2OK; }
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Instance *c = (Instance *)comp;
+    if (c->where == AT_GET_REAL && c->struck) strike(c, "fmi2GetReal");
+    for (size_t k = 0; k < n; k++) {
+        if (vr[k] >= N_REAL) { logmsg(c, fmi2Error, "GetReal: bad vr %u", vr[k]); return fmi2Error; }
+        v[k] = c->s.r[vr[k]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    Instance *c = (Instance *)comp;
+    for (size_t k = 0; k < n; k++) {
+        if (vr[k] >= N_REAL || vr[k] == VR_Y) { logmsg(c, fmi2Error, "SetReal: vr %u not settable", vr[k]); return fmi2Error; }
+        c->s.r[vr[k]] = v[k];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    Instance *c = (Instance *)comp;
+    for (size_t k = 0; k < n; k++) {
+        if (vr[k] >= N_INT) { logmsg(c, fmi2Error, "GetInteger: bad vr %u", vr[k]); return fmi2Error; }
+        v[k] = vr[k] == VRI_FAULT ? c->fault : c->where;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    Instance *c = (Instance *)comp;
+    for (size_t k = 0; k < n; k++) {
+        if (vr[k] >= N_INT) { logmsg(c, fmi2Error, "SetInteger: bad vr %u", vr[k]); return fmi2Error; }
+        if (vr[k] == VRI_FAULT) c->fault = v[k]; else c->where = v[k];
+    }
+    return fmi2OK;
+}
+
+static fmi2Status none(fmi2Component c, size_t n, const char *what) {
+    if (n) { logmsg((Instance *)c, fmi2Error, "%s: no such variables", what); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    (void)vr; (void)v; return none(c, n, "GetBoolean");
+}
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    (void)vr; (void)v; return none(c, n, "SetBoolean");
+}
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
+    (void)vr; (void)v; return none(c, n, "GetString");
+}
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    (void)vr; (void)v; return none(c, n, "SetString");
+}
+
+/* ---------------------------------------------------------------- state */
+fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *s) {
+    Instance *c = (Instance *)comp;
+    State *st = *s ? (State *)*s : (State *)malloc(sizeof(State));
+    if (!st) return fmi2Error;
+    *st = c->s;
+    *s = st;
+    return fmi2OK;
+}
+fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate s) {
+    if (!s) return fmi2Error;
+    ((Instance *)comp)->s = *(State *)s;
+    return fmi2OK;
+}
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    (void)c;
+    free(*s);
+    *s = NULL;
+    return fmi2OK;
+}
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {
+    (void)c; (void)s; *n = sizeof(State); return fmi2OK;
+}
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
+    (void)c;
+    if (n < sizeof(State)) return fmi2Error;
+    memcpy(b, s, sizeof(State));
+    return fmi2OK;
+}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
+    (void)c;
+    if (n != sizeof(State)) return fmi2Error;
+    State *st = (State *)malloc(sizeof(State));
+    if (!st) return fmi2Error;
+    memcpy(st, b, sizeof(State));
+    *s = st;
+    return fmi2OK;
+}
+
+/* ---------------------------------------------------------------- not provided */
+static fmi2Status unsupported(fmi2Component c, const char *what) {
+    logmsg((Instance *)c, fmi2Error, "%s is not supported", what);
+    return fmi2Error;
+}
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) {
+    (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
+    return unsupported(c, "fmi2GetDirectionalDerivative");
+}
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer o[], const fmi2Real v[]) {
+    (void)vr; (void)n; (void)o; (void)v; return unsupported(c, "fmi2SetRealInputDerivatives");
+}
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer o[], fmi2Real v[]) {
+    (void)vr; (void)n; (void)o; (void)v; return unsupported(c, "fmi2GetRealOutputDerivatives");
+}
+fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
+    (void)k; (void)v; return unsupported(c, "fmi2GetStatus");
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    (void)k; (void)v; return unsupported(c, "fmi2GetRealStatus");
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
+    (void)k; (void)v; return unsupported(c, "fmi2GetIntegerStatus");
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    (void)k; (void)v; return unsupported(c, "fmi2GetBooleanStatus");
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
+    (void)k; (void)v; return unsupported(c, "fmi2GetStringStatus");
+}
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    Instance *c = (Instance *)comp;
+    double t1 = t + h;
+    (void)noSetPrior;
+    if (!c->initialised) { logmsg(c, fmi2Error, "fmi2DoStep before fmi2ExitInitializationMode"); return fmi2Error; }
+    if (t1 > c->s.r[VR_FAIL_TIME] + 1e-12) {
+        c->struck = 1;
+        if (c->where == AT_DO_STEP) strike(c, "fmi2DoStep");
+    }
+    c->s.time = t1;
+    c->s.r[VR_Y] = t1 + c->s.r[VR_U];
+    return fmi2OK;
+}

@@ -1,0 +1,178 @@
+"""Isolated components (orchestrator.isolation): an FMU in a child process.
+
+The crash double ``tests/doubles/crash_fmus/isocrash`` dies by a segmentation fault, abort(),
+exit(3) or an endless loop, in fmi2DoStep, fmi2ExitInitializationMode or fmi2GetReal. Run
+isolated from the command line, each case must end with exit code 19 (ComponentCrashError), one
+line on stderr naming the component, the FMI call, the simulation time and the signal, the rows
+up to the last completed step in results.csv and a manifest saying 'failed' with the same facts.
+An isolated FMU must give bit-identical results to the in-process run (the crash double's
+no-fault run; the native Newt set, fixed step and error-controlled).
+"""
+import csv
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from crash_fmus.crash_lib import crash_fmu, crash_system  # noqa: F401 (fixture)
+from orch_testlib import fmus  # noqa: F401 (fixture)
+from orchestrator import ComponentCrashError, SimulationError, simulate
+from orchestrator.cli import EXIT_CODES
+from orchestrator.isolation import ANNOTATION_TYPE
+
+PY = sys.executable
+H = 0.1
+TIMEOUT = 1.0
+
+# fault -> (signal name in the message and manifest, text of the cause)
+CAUSES = {
+    "segv": ("SIGSEGV", "killed by SIGSEGV"),
+    "abort": ("SIGABRT", "killed by SIGABRT"),
+    "exit": (None, "exited with status 3"),
+    "hang": ("SIGKILL", f"did not return within {TIMEOUT:g} s (call timeout); the isolated "
+                        "process"),
+}
+# where -> (the FMU's call named, the master's call it travelled with, time, rows kept)
+WHERE = {
+    "doStep": ("fmi2DoStep", "fmi2DoStep", 0.5, 6),
+    "getReal": ("fmi2GetReal", "fmi2DoStep", 0.6, 6),     # read with the doStep ending at 0.6
+    "init": ("fmi2ExitInitializationMode", "fmi2ExitInitializationMode", 0.0, 0),
+}
+
+
+@pytest.fixture(scope="module")
+def osc(fmus):
+    return fmus["orchtest_oscillator"]
+
+
+def _run_cli(ssp, out, *extra, timeout=120):
+    cmd = [PY, "-m", "orchestrator", "run", str(ssp), "--step", str(H), "--stop-time", "1",
+           "--out", str(out), "--quiet", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+def _rows(out):
+    with open(out / "results.csv") as f:
+        return [r for r in csv.reader(f)][1:]
+
+
+@pytest.mark.parametrize("where", list(WHERE))
+@pytest.mark.parametrize("fault", list(CAUSES))
+def test_crash_of_an_isolated_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, crash_fmu,
+                                                                     fault, where):
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault=fault, where=where)
+    extra = ["--isolate", "F"] + (["--call-timeout", str(TIMEOUT)] if fault == "hang" else [])
+    p = _run_cli(ssp, tmp_path / "out", *extra)
+    sig, cause = CAUSES[fault]
+    call, sent_with, t, nrows = WHERE[where]
+    assert p.returncode == EXIT_CODES["ComponentCrashError"] == 19, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error[ComponentCrashError]: "), p.stderr
+    verb = "hung" if fault == "hang" else "crashed"
+    where_txt = call if call == sent_with else f"{call} (sent with {sent_with})"
+    assert f"component 'F' {verb} in {where_txt} at t={t:g}: " in lines[0], lines[0]
+    assert cause in lines[0], lines[0]
+    assert re.search(r"\(pid \d+\)", lines[0]), lines[0]
+    out = tmp_path / "out"
+    rows = _rows(out)
+    assert len(rows) == nrows
+    if nrows:
+        times = [float(r[0]) for r in rows]
+        assert times == pytest.approx([H * k for k in range(nrows)], abs=1e-12)
+        y = [float(r[1 + _header(out).index("F.y")]) for r in rows]
+        assert y[1:] == pytest.approx([tk + x for tk, x in zip(times[1:], _osc(out), strict=False)])
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["status"] == "failed"
+    f = m["failure"]
+    assert (f["type"], f["component"], f["call"], f["signal"]) == \
+        ("ComponentCrashError", "F", call, sig)
+    assert f["cause"] == ("timeout" if fault == "hang" else "exit" if fault == "exit"
+                          else "signal")
+    assert f["time"] == pytest.approx(t)
+    assert m["last_good_time"] == (pytest.approx(0.5) if nrows else None)
+    assert m["settings"]["isolated"] == {"F": TIMEOUT if fault == "hang" else None}
+    assert any("isolated process" in line for line in m["fmu_log"]["F"])
+
+
+def _header(out):
+    with open(out / "results.csv") as f:
+        return next(csv.reader(f))[1:]
+
+
+def _osc(out):
+    """A.x at the start of each step (F.u = A.x, zero-order hold), rows 0..n-2."""
+    col = _header(out).index("A.x")
+    return [float(r[1 + col]) for r in _rows(out)[:-1]]
+
+
+def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash_fmu):
+    """No fault: same bits in-process and isolated, fixed step and error-controlled (the
+    double can get/set its state, and isolation forwards that)."""
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="none")
+    for kw in ({"step": H}, {"step": 0.01, "tolerance": 1e-4}):
+        a = simulate(ssp, stop_time=1.0, progress=False, **kw)
+        b = simulate(ssp, stop_time=1.0, progress=False, isolate=["F"], **kw)
+        assert a.time.tobytes() == b.time.tobytes()
+        assert a.data.tobytes() == b.data.tobytes()
+        assert b.manifest["settings"]["isolated"] == {"F": None}
+        if "tolerance" in kw:
+            # an isolated FMU keeps its capabilities: F can still roll back
+            assert "F" not in b.manifest["adaptive"]["cannot_roll_back"]
+
+
+def test_crash_through_the_api_raises_with_the_partial_result(tmp_path, osc, crash_fmu):
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="segv")
+    with pytest.raises(ComponentCrashError) as info:
+        simulate(ssp, stop_time=1.0, step=H, progress=False, isolate="all")
+    e = info.value
+    assert (e.component, e.call, e.signal, e.exit_code) == ("F", "fmi2DoStep", "SIGSEGV", 19)
+    assert e.result.status == "failed"
+    assert len(e.result.time) == 6 and e.result.time[-1] == pytest.approx(0.5)
+    # the process that ran the crash goes on: a new run in it works
+    ok = simulate(crash_system(tmp_path / "ok", crash_fmu, osc), stop_time=1.0, step=H,
+                  progress=False, isolate=["F"])
+    assert ok.status == "ok" and len(ok.time) == 11
+
+
+def test_ssd_annotation_isolates_a_component(tmp_path, osc, crash_fmu):
+    ann = (f'<ssd:Annotations><ssc:Annotation type="{ANNOTATION_TYPE}">'
+           '<Isolation isolated="true" callTimeout="1"/></ssc:Annotation></ssd:Annotations>')
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="hang",
+                       annotation=ann)
+    with pytest.raises(ComponentCrashError) as info:
+        simulate(ssp, stop_time=1.0, step=H, progress=False)
+    assert info.value.cause == "timeout" and info.value.call == "fmi2DoStep"
+    assert info.value.result.manifest["settings"]["isolated"] == {"F": 1.0}
+
+
+def test_bad_isolation_requests_are_refused_by_name(tmp_path, osc, crash_fmu):
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc)
+    with pytest.raises(SimulationError, match=r"cannot isolate component 'X': .*it has A, F"):
+        simulate(ssp, stop_time=1.0, step=H, progress=False, isolate=["X"])
+    with pytest.raises(SimulationError, match="call timeout needs isolated components"):
+        simulate(ssp, stop_time=1.0, step=H, progress=False, call_timeout=2)
+    with pytest.raises(SimulationError, match="must be a positive number"):
+        simulate(ssp, stop_time=1.0, step=H, progress=False, isolate=["F"], call_timeout=-1)
+
+
+@pytest.fixture(scope="module")
+def native_ssp(tmp_path_factory):
+    import build_native
+    from newt_cosim.ssp import pack as ssp_pack
+    out = tmp_path_factory.mktemp("iso_native")
+    natives = build_native.build_all(out / "fmus", skip_win64=True)
+    return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-native.ssp")
+
+
+@pytest.mark.parametrize("kw", [{"step": 1e-3}, {"step": 1e-3, "tolerance": 1e-3}],
+                         ids=["fixed", "adaptive"])
+def test_native_newt_set_isolated_gives_identical_bits(native_ssp, kw):
+    a = simulate(native_ssp, stop_time=1.5, progress=False, **kw)
+    b = simulate(native_ssp, stop_time=1.5, progress=False, isolate="all", **kw)
+    assert a.names == b.names and len(a.time) > 100
+    assert a.time.tobytes() == b.time.tobytes()
+    assert np.array_equal(a.data, b.data) and a.data.tobytes() == b.data.tobytes()
+    assert set(b.manifest["settings"]["isolated"]) == set(b.manifest["fmus"])
