@@ -35,7 +35,43 @@ extern char **environ;
 #define SLICE_S 0.02
 #define SPIN_S 20e-6
 
-enum { ALIVE = 0, EXITED = 1, SIGNALLED = 2, TIMED_OUT = 3, NOT_STARTED = 4 };
+enum { ALIVE = 0, EXITED = 1, SIGNALLED = 2, TIMED_OUT = 3, INTERRUPTED = 4 };
+
+/* SIGINT/SIGTERM while a call waits: the master's own handler (chained) cannot run until the
+ * call returns, so the wait ends the call itself (the host is killed, the call returns
+ * fmi2Fatal, isolate_failure says INTERRUPTED and which signal). */
+static volatile sig_atomic_t interrupted;
+static struct sigaction chained[2];
+static const int watched[2] = {SIGINT, SIGTERM};
+
+static void on_signal(int sig, siginfo_t *info, void *ctx) {
+    interrupted = sig;
+    const struct sigaction *old = &chained[sig == SIGTERM];
+    if (old->sa_flags & SA_SIGINFO) {
+        if (old->sa_sigaction) old->sa_sigaction(sig, info, ctx);
+    } else if (old->sa_handler == SIG_DFL) {
+        signal(sig, SIG_DFL);
+        raise(sig);
+    } else if (old->sa_handler != SIG_IGN && old->sa_handler) {
+        old->sa_handler(sig);
+    }
+}
+
+static void watch_signals(void) {
+    for (int k = 0; k < 2; k++) {
+        struct sigaction cur, act;
+        if (sigaction(watched[k], NULL, &cur) != 0) continue;
+        if ((cur.sa_flags & SA_SIGINFO) && cur.sa_sigaction == on_signal) continue;
+        chained[k] = cur;
+        memset(&act, 0, sizeof act);
+        act.sa_sigaction = on_signal;
+        act.sa_flags = SA_SIGINFO | (cur.sa_flags & SA_ONSTACK);
+        sigemptyset(&act.sa_mask);
+        sigaction(watched[k], &act, NULL);
+    }
+}
+
+void isolate_clear_interrupt(void) { interrupted = 0; }
 
 typedef struct {
     Channel *ch;
@@ -152,7 +188,10 @@ static fmi2Status died(Proxy *p, int op) {
     /* the values read with fmi2DoStep are those at its end */
     p->dead_time = op == OP_DO_STEP && p->dead_op == OP_GET_REAL ? p->ch->d0 + p->ch->d1
                                                                  : p->time;
-    if (p->dead == TIMED_OUT)
+    if (p->dead == INTERRUPTED)
+        plog(p, fmi2Fatal, "%s interrupted by signal %d (%s): the isolated process (pid %d) "
+             "was killed", iso_op_names[p->dead_op], p->code, strsignal(p->code), (int)p->pid);
+    else if (p->dead == TIMED_OUT)
         plog(p, fmi2Fatal, "%s did not return within %g s: the isolated process (pid %d) was "
              "killed", iso_op_names[p->dead_op], p->timeout, (int)p->pid);
     else if (p->dead == SIGNALLED)
@@ -188,6 +227,13 @@ static fmi2Status call(Proxy *p, int op) {
         int status;
         if (waitpid(p->pid, &status, WNOHANG) == p->pid) {
             reap(p, status);
+            return died(p, op);
+        }
+        if (interrupted) {
+            kill(p->pid, SIGKILL);
+            waitpid(p->pid, &status, 0);
+            p->dead = INTERRUPTED;
+            p->code = interrupted;
             return died(p, op);
         }
         if (p->timeout > 0 && iso_now() - start > p->timeout) {
@@ -297,6 +343,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     p->spin = SPIN_S;
     const char *spin = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
     if (spin) p->spin = atof(spin) * 1e-6;
+    watch_signals();
     if (spawn_host(p) != 0) {
         plog(p, fmi2Error, "cannot start the isolation host %s: %s", config.host,
              strerror(errno));

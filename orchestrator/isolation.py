@@ -23,7 +23,9 @@ A crash of the child (a signal, ``abort()``, ``exit()``) or a call that does not
 ``call_timeout`` seconds (the child is then killed) makes that call return fmi2Fatal; the
 master raises :class:`~orchestrator.errors.ComponentCrashError` (exit code 19) naming the
 component, the FMI call, the simulation time and the signal, and the run keeps its results up
-to the last completed step. The child never outlives the master (``PR_SET_PDEATHSIG``) and
+to the last completed step. SIGINT or SIGTERM while an isolated call waits kills the child
+and ends the run as interrupted (the master's handler cannot run before the call returns). The
+child never outlives the master (``PR_SET_PDEATHSIG``) and
 ignores SIGINT/SIGTERM (the master handles them and frees it).
 
 Build: the proxy and the host are compiled on first use into the step kernel's cache
@@ -48,7 +50,13 @@ from pathlib import Path
 import fmpy
 from fmpy.fmi2 import FMU2Slave
 
-from .errors import ComponentCrashError, FMUError, SimulationError, SSPError
+from .errors import (
+    ComponentCrashError,
+    FMUError,
+    SimulationError,
+    SimulationInterrupted,
+    SSPError,
+)
 from .fmu_instance import FMUInstance
 from .step_kernel import cache_dir
 
@@ -57,7 +65,7 @@ ABI = 1
 HERE = Path(__file__).resolve().parent
 SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c")
 CFLAGS = ("-O2", "-std=gnu11", "-Wall")
-ALIVE, EXITED, SIGNALLED, TIMED_OUT = range(4)
+ALIVE, EXITED, SIGNALLED, TIMED_OUT, INTERRUPTED = range(5)
 
 _STATE = {}
 
@@ -242,6 +250,7 @@ class IsolatedInstance(FMUInstance):
                          instanceName=self.name, libraryPath=str(self._proxy))
 
     def instantiate(self, logging_on=True):
+        _STATE["lib"].isolate_clear_interrupt()
         preload, path = _embedded_python(self.md)
         if _STATE["lib"].isolate_configure(str(self._host).encode(),
                                            str(self.real_library).encode(),
@@ -273,6 +282,10 @@ class IsolatedInstance(FMUInstance):
         self.failed_status = "fatal"
         if t is None:
             t = self.time if time is None else time
+        if how == INTERRUPTED:
+            raise SimulationInterrupted(
+                f"interrupted by {_signal_name(code)} while component '{self.name}' was in "
+                f"{call} (its isolated process was killed)", component=self.name, time=t)
         where = call if call == fname else f"{call} (sent with {fname})"
         at = f" at t={t:.6g}" if t is not None else ""
         if how == TIMED_OUT:

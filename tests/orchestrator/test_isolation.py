@@ -11,8 +11,10 @@ no-fault run; the native Newt set, fixed step and error-controlled).
 import csv
 import json
 import re
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -176,3 +178,29 @@ def test_native_newt_set_isolated_gives_identical_bits(native_ssp, kw):
     assert a.time.tobytes() == b.time.tobytes()
     assert np.array_equal(a.data, b.data) and a.data.tobytes() == b.data.tobytes()
     assert set(b.manifest["settings"]["isolated"]) == set(b.manifest["fmus"])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash_fmu, sig):
+    """No call timeout: SIGTERM/SIGINT while the isolated FMU loops forever in fmi2DoStep
+    ends the run as interrupted (exit 130), the steps before the hang kept."""
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="hang")
+    out = tmp_path / "out"
+    cmd = [PY, "-m", "orchestrator", "run", str(ssp), "--step", str(H), "--stop-time", "1",
+           "--out", str(out), "--quiet", "--isolate", "F"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "manifest.json").is_file() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)        # well inside the endless fmi2DoStep by now
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == EXIT_CODES["SimulationInterrupted"], err
+    assert f"interrupted by {sig.name} while component 'F' was in fmi2DoStep" in err
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["status"] == "interrupted" and m["last_good_time"] == pytest.approx(0.5)
+    assert len(_rows(out)) == 6
