@@ -20,8 +20,10 @@ _SIM_KEYS = {"start_time", "stop_time", "step", "algorithm", "extrapolation", "r
              "init_tolerance", "init_max_iterations",
              # the error-controlled master (orchestrator.adaptive): checked here, before any run
              "tolerance", "min_step", "max_step", "coupling", "coupling_tolerance",
-             "max_iterations", "acceleration"}
-_POSITIVE_SIM_KEYS = ("tolerance", "min_step", "max_step", "coupling_tolerance")
+             "max_iterations", "acceleration",
+             # components run in child processes (orchestrator.isolation)
+             "isolate", "call_timeout"}
+_POSITIVE_SIM_KEYS = ("tolerance", "min_step", "max_step", "coupling_tolerance", "call_timeout")
 _STUDY_KEYS = {"name", "application", "system", "parameter_set", "scenario", "pre", "kpis",
                "description"}
 _TOP_KEYS = {"study", "simulation", "fixed", "parameters", "sampling", "pre_options", "select"}
@@ -41,6 +43,14 @@ def _check_adaptive(sim: dict, file) -> None:
                          f"{sim['max_step']!r}", file, "simulation")
     if ("min_step" in sim or "max_step" in sim) and "tolerance" not in sim:
         raise StudyError("min_step/max_step need a tolerance", file, "simulation")
+    iso = sim.get("isolate")
+    if iso is not None and not (iso == "all" or (
+            isinstance(iso, list) and all(isinstance(n, str) and n for n in iso))):
+        raise StudyError(f"isolate = {iso!r} must be \"all\" or a list of component names",
+                         file, "simulation")
+    if "call_timeout" in sim and not iso:
+        raise StudyError("call_timeout needs isolate (an in-process FMU call cannot be "
+                         "stopped)", file, "simulation")
 
 
 @dataclasses.dataclass(frozen=True)

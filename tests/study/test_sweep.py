@@ -102,6 +102,12 @@ def test_latin_hypercube_is_stratified_and_seeded():
      ["simulation", "min_step = 0.1 is larger than max_step = 0.01"]),
     ({"parameters": {"A.x": [1]}, "simulation": {"max_step": 0.01}},
      ["simulation", "need a tolerance"]),
+    ({"parameters": {"A.x": [1]}, "simulation": {"isolate": "QuarterCar"}},
+     ["simulation", "isolate = 'QuarterCar' must be \"all\" or a list"]),
+    ({"parameters": {"A.x": [1]}, "simulation": {"call_timeout": 5}},
+     ["simulation", "call_timeout needs isolate"]),
+    ({"parameters": {"A.x": [1]}, "simulation": {"isolate": "all", "call_timeout": 0}},
+     ["simulation", "call_timeout = 0 must be a positive"]),
 ])
 def test_bad_specs_name_the_key(spec, words):
     with pytest.raises(study.StudyError) as e:
