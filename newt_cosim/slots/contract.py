@@ -70,6 +70,7 @@ class Slot:
     path: Path | None = None
     description: str = ""
     frame: str = ""
+    isolation: Mapping[str, object] = field(default_factory=dict)   # how to run a candidate
     by_name: Mapping[str, Connector] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -189,11 +190,25 @@ def load_slot(name_or_path: str | Path) -> Slot:
         path=p,
         description=str(data.get("description", "")),
         frame=str(data.get("frame", "")),
+        isolation=_isolation(data.get("isolation", {}), where),
         by_name={c.name: c for c in conns},
     )
     if slot.max_step < slot.base_step:
         raise SlotError(f"{where}: rates: max_step {slot.max_step} < base_step {slot.base_step}")
     return slot
+
+
+def _isolation(value, where):
+    """The slot's advice on isolating a candidate: ``recommended`` (bool), ``call_timeout``
+    (s, optional), ``why``."""
+    if not isinstance(value, dict):
+        raise SlotError(f"{where}: 'isolation' must be an object")
+    t = value.get("call_timeout")
+    if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float))
+                          or not (math.isfinite(t) and t > 0)):
+        raise SlotError(f"{where}: isolation.call_timeout {t!r} must be a positive number of s")
+    return {"recommended": bool(value.get("recommended", False)), "call_timeout": t,
+            "why": str(value.get("why", ""))}
 
 
 def ssd_connections(slot: Slot, component: str | None = None,

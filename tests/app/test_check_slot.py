@@ -87,6 +87,9 @@ def test_good_c_double_passes(c_fmus, slot, capsys):
     report = check_slot.check_candidate(c_fmus["gyro_double"], slot)
     assert report.compatible, report.format()
     assert any("multi-rate" in f.message and "5 base steps" in f.message for f in report.notes)
+    # the slot recommends running a foreign FMU isolated, with its call timeout
+    assert any("--isolate GyroStabilizer --call-timeout 10" in f.message
+               for f in report.notes if f.topic == "isolation"), report.format()
     assert _cli(c_fmus["gyro_double"], "--slot", "gyro") == 0
     assert "RESULT: COMPATIBLE" in capsys.readouterr().out
 
