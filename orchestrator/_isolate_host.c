@@ -27,7 +27,7 @@
 
 #include "_isolate.h"
 
-#define SPIN_S 20e-6
+#define SPIN_S 0.0       /* no spin by default: on a loaded machine it only delays the peer */
 #define SLICE_S 0.5
 
 static Channel *ch;

@@ -33,7 +33,7 @@
 extern char **environ;
 
 #define SLICE_S 0.02
-#define SPIN_S 20e-6
+#define SPIN_S 0.0       /* no spin by default: on a loaded machine it only delays the peer */
 
 enum { ALIVE = 0, EXITED = 1, SIGNALLED = 2, TIMED_OUT = 3, INTERRUPTED = 4 };
 
