@@ -404,7 +404,7 @@ RUNNERS = {
     "ours-gs-2": ("ours Gauss-Seidel ex2", lambda *a: _ours(*a, "gauss-seidel", 2)),
     # the cost of running one FMU in a child process (orchestrator.isolation): the same run
     # as ours-jacobi-0 with QuarterCar isolated, one round trip per macro step
-    "ours-jacobi-0-isolated": ("ours Jacobi ex0, QuarterCar isolated",
+    "ours-jacobi-0-isolated": ("ours Jacobi ex0 +isolated",
                                lambda *a: _ours(*a, "jacobi", 0, ["QuarterCar"])),
     "ours-adaptive-jacobi-1": ("ours adaptive Jacobi ex1",
                                lambda *a: _ours_adaptive(*a, "jacobi", 1)),
