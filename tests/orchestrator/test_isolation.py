@@ -204,3 +204,29 @@ def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash_f
     m = json.loads((out / "manifest.json").read_text())
     assert m["status"] == "interrupted" and m["last_good_time"] == pytest.approx(0.5)
     assert len(_rows(out)) == 6
+
+
+def test_kinds_the_proxy_does_not_forward_are_refused_by_name():
+    """FMI 3.0 and Model Exchange components cannot be isolated (yet): a clear refusal before
+    anything is loaded, naming the component and its kind."""
+    from types import SimpleNamespace
+
+    from orchestrator import FMUError
+    from orchestrator.isolation import check_isolatable
+    for version, cs, kind in (("3.0", object(), "FMI 3.0 co-simulation"),
+                              ("2.0", None, "FMI 2.0 model exchange")):
+        comp = SimpleNamespace(name="G", model_description=SimpleNamespace(
+            fmiVersion=version, coSimulation=cs))
+        with pytest.raises(FMUError, match=rf"component 'G' cannot be isolated: .*FMI 2\.0 "
+                                           rf"co-simulation only, this is {kind}"):
+            check_isolatable(comp)
+
+
+def test_bad_isolation_annotation_names_file_and_component(tmp_path, osc, crash_fmu):
+    from orchestrator import SSPError
+    ann = (f'<ssd:Annotations><ssc:Annotation type="{ANNOTATION_TYPE}">'
+           '<Isolation callTimeout="soon"/></ssc:Annotation></ssd:Annotations>')
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, annotation=ann)
+    with pytest.raises(SSPError, match=r"SystemStructure\.ssd: callTimeout='soon' must be a "
+                                       r"positive number of seconds .*Component 'F'"):
+        simulate(ssp, stop_time=1.0, step=H, progress=False)
