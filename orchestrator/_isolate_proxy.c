@@ -33,6 +33,7 @@
 extern char **environ;
 
 #define SLICE_S 0.02
+#define FREE_LIMIT_S 10.0
 #define SPIN_S 0.0       /* no spin by default: on a loaded machine it only delays the peer */
 
 enum { ALIVE = 0, EXITED = 1, SIGNALLED = 2, TIMED_OUT = 3, INTERRUPTED = 4 };
@@ -193,7 +194,8 @@ static fmi2Status died(Proxy *p, int op) {
              "was killed", iso_op_names[p->dead_op], p->code, strsignal(p->code), (int)p->pid);
     else if (p->dead == TIMED_OUT)
         plog(p, fmi2Fatal, "%s did not return within %g s: the isolated process (pid %d) was "
-             "killed", iso_op_names[p->dead_op], p->timeout, (int)p->pid);
+             "killed", iso_op_names[p->dead_op], p->timeout > 0 ? p->timeout : FREE_LIMIT_S,
+             (int)p->pid);
     else if (p->dead == SIGNALLED)
         plog(p, fmi2Fatal, "the isolated process (pid %d) was killed by signal %d (%s) in %s",
              (int)p->pid, p->code, strsignal(p->code), iso_op_names[p->dead_op]);
@@ -212,7 +214,9 @@ static fmi2Status call(Proxy *p, int op) {
     uint32_t seq = ++p->seq;
     atomic_store(&ch->req, seq);
     iso_ring(&ch->to_host, &ch->host_sleeping);
-    double start = p->timeout > 0 ? iso_now() : 0.0;
+    /* freeing is bounded even without a call timeout: the run is over, its results written */
+    double limit = p->timeout > 0 ? p->timeout : op == OP_FREE ? FREE_LIMIT_S : 0.0;
+    double start = limit > 0 ? iso_now() : 0.0;
     for (;;) {
         if (iso_wait(&ch->to_proxy, p->seen, &ch->proxy_sleeping, p->spin, SLICE_S)) {
             p->seen = atomic_load(&ch->to_proxy);
@@ -236,7 +240,7 @@ static fmi2Status call(Proxy *p, int op) {
             p->code = interrupted;
             return died(p, op);
         }
-        if (p->timeout > 0 && iso_now() - start > p->timeout) {
+        if (limit > 0 && iso_now() - start > limit) {
             kill(p->pid, SIGKILL);
             waitpid(p->pid, &status, 0);
             p->dead = TIMED_OUT;
