@@ -10,6 +10,7 @@ no-fault run; the native Newt set, fixed step and error-controlled).
 """
 import csv
 import json
+import math
 import re
 import signal
 import subprocess
@@ -230,3 +231,26 @@ def test_bad_isolation_annotation_names_file_and_component(tmp_path, osc, crash_
     with pytest.raises(SSPError, match=r"SystemStructure\.ssd: callTimeout='soon' must be a "
                                        r"positive number of seconds .*Component 'F'"):
         simulate(ssp, stop_time=1.0, step=H, progress=False)
+
+
+def test_study_row_of_a_crashed_isolated_run_names_the_cause(tmp_path, osc, crash_fmu):
+    """A study with isolate: the crashed run's row names component, call, time and signal;
+    the other run succeeds."""
+    from newt_cosim import study
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="segv")
+    s = study.study_from_dict(
+        {"study": {"name": "iso", "application": "generic", "system": str(ssp),
+                   "kpis": ["max(F.y)"]},
+         "simulation": {"step": H, "stop_time": 1.0, "isolate": ["F"]},
+         "parameters": {"F.fail_time": [0.35, 10.0]}}, "spec.toml")
+    res = study.run_study(s, tmp_path / "study", serial=True, progress=False, plots=False)
+    crashed, ok = res.rows
+    assert crashed["status"] == "failed"
+    assert crashed["error"].startswith("ComponentCrashError: component 'F' crashed in "
+                                       "fmi2DoStep at t=0.3: ")  # the step 0.3 -> 0.4
+    assert "killed by SIGSEGV" in crashed["error"]
+    # F.y = t + A.x at the start of the step (zero-order hold), A.x = cos t (x0 = 1, k = m = 1):
+    # the largest is at t = 1, 1 + cos(0.9)
+    assert ok["status"] == "ok"
+    assert ok["max(F.y)"] == pytest.approx(max(k * H + math.cos((k - 1) * H)
+                                               for k in range(1, 11)), rel=1e-9)
