@@ -191,6 +191,15 @@ class GyroParameters:
         return self.m * self.g * self.h_g
 
 
+def _square(x: float) -> float:
+    """``x ** 2``, inf where it overflows (Python's float ** raises OverflowError there; the
+    caller's finiteness check then names the parameter)."""
+    try:
+        return x ** 2
+    except OverflowError:
+        return math.inf
+
+
 def design_gains(I_x: float, mgh: float, H: float, omega_n: float, zeta: float,
                  a_c: float) -> tuple[float, float, float]:
     """Gains ``(K_p, K_d, K_c)`` placing the ideal-servo roots at ``-a_c`` and the pair
@@ -200,8 +209,8 @@ def design_gains(I_x: float, mgh: float, H: float, omega_n: float, zeta: float,
     ``I_x (s + a_c)(s^2 + 2 zeta omega_n s + omega_n^2)``. ``H`` does not enter (u is scaled by
     1/H).
     """
-    K_c = a_c * omega_n ** 2 * I_x / mgh
-    K_p = mgh + I_x * (omega_n ** 2 + 2.0 * zeta * omega_n * a_c)
+    K_c = a_c * _square(omega_n) * I_x / mgh
+    K_p = mgh + I_x * (_square(omega_n) + 2.0 * zeta * omega_n * a_c)
     K_d = I_x * (2.0 * zeta * omega_n + a_c + K_c)
     return K_p, K_d, K_c
 
@@ -229,8 +238,9 @@ def gyro_parameters(values: Mapping[str, float] | None = None,
     b = check_positive("b", v["b"], "m")
     x_g = check_range("x_g", v["x_g"], 0.0, b, "m")
     k_x = check_positive("k_x", v["k_x"], "m", allow_zero=True)
-    I_x = check_positive("I_x", v.get("I_x", m * (h_g ** 2 + k_x ** 2)), "kg.m2")
-    I_s = 0.5 * check_positive("m_s", v["m_s"], "kg") * check_positive("r_s", v["r_s"], "m") ** 2
+    I_x = check_positive("I_x", v.get("I_x", m * (_square(h_g) + _square(k_x))), "kg.m2")
+    m_s = check_positive("m_s", v["m_s"], "kg")
+    I_s = 0.5 * m_s * _square(check_positive("r_s", v["r_s"], "m"))
     H = check_positive("H", v.get("H", I_s * check_finite("Omega_s", v["Omega_s"], "rad/s")),
                        "N.m.s", allow_zero=True)
     I_g = check_positive("I_g", v["I_g"], "kg.m2")

@@ -1,7 +1,8 @@
-"""Back-to-back runs of one FMU's two twins with every output: Real and Boolean outputs each
-step, calculated parameters after initialisation, and the native FMU-state round trip.
+"""Back-to-back runs of one FMU's two twins with every output: Real, Boolean and Integer outputs
+each step, calculated parameters after initialisation, and the native FMU-state round trip.
 
-Built on ``b2b.Twin``; used by the QuarterCar and RigidLongitudinal tests.
+Built on ``b2b.Twin``; used by the QuarterCar, RigidLongitudinal, HalfVehicleBody and
+GyroStabilizer tests.
 """
 
 from __future__ import annotations
@@ -11,21 +12,24 @@ from b2b import Twin
 
 
 class FullTwin(Twin):
-    """A ``Twin`` whose rows hold every output (Booleans as 0.0/1.0, after the Reals) and
-    which reads the calculated parameters."""
+    """A ``Twin`` whose rows hold every output (after the Reals the Booleans as 0.0/1.0, then
+    the Integers as floats) and which reads the calculated parameters."""
 
     def __init__(self, unzipdir, instance_name: str = "b2b"):
         super().__init__(unzipdir, instance_name)
         md = self.slave.md.modelVariables
         self.booleans = [v.name for v in md if v.causality == "output" and v.type == "Boolean"]
         self.cparams = [v.name for v in md if v.causality == "calculatedParameter"]
-        self.names = self.outputs + self.booleans
+        self.integers = [v.name for v in md if v.causality == "output" and v.type == "Integer"]
+        self.names = self.outputs + self.booleans + self.integers
         self._bvrs = self.slave.real_vrs(self.booleans)
+        self._ivrs = self.slave.real_vrs(self.integers)
 
     def values(self) -> list[float]:
         fmu = self.slave.fmu
         b = [float(bool(x)) for x in fmu.getBoolean(self._bvrs)] if self._bvrs else []
-        return list(fmu.getReal(self._vrs)) + b
+        i = [float(x) for x in fmu.getInteger(self._ivrs)] if self._ivrs else []
+        return list(fmu.getReal(self._vrs)) + b + i
 
     def calculated(self) -> list[float]:
         return [float(x) for x in self.slave.get(*self.cparams)]
