@@ -22,8 +22,8 @@ __all__ = ["load_build_fmus", "add_arguments", "add_parser", "run", "main"]
 
 _DESCRIPTION = ("Build the Newt FMUs into OUT/fmus and their native twins into OUT/fmus-native, "
                 "validate each with FMPy, and pack the SSPs into OUT/ssp (NewtFrontSuspension, "
-                "its native twin NewtFrontSuspension-native, NewtWithGyro, NewtHalfVehicle and "
-                "NewtHalfVehicle-native).")
+                "its native twin NewtFrontSuspension-native, NewtWithGyro, NewtWithGyro-native, "
+                "NewtHalfVehicle and NewtHalfVehicle-native).")
 
 
 def load_build_fmus():

@@ -19,7 +19,8 @@ from typing import Mapping
 from newt_cosim import paths
 from newt_cosim.ssp import generate
 
-__all__ = ["default_ssp", "native_ssp", "variant_ssp", "pack_ssp", "pack_variant_ssp", "pack_all"]
+__all__ = ["default_ssp", "native_ssp", "variant_ssp", "native_variant_ssp", "pack_ssp",
+           "pack_variant_ssp", "pack_all"]
 
 
 def default_ssp(build: str | Path | None = None) -> Path:
@@ -37,6 +38,11 @@ def variant_ssp(build: str | Path | None = None) -> Path:
     """``BUILD/ssp/NewtWithGyro.ssp`` (BUILD default: ``build/`` of the root)."""
     return Path(build if build is not None else paths.build_dir()) / "ssp" / \
         f"{generate.VARIANT_SSD_NAME}.ssp"
+
+
+def native_variant_ssp(build: str | Path | None = None) -> Path:
+    """``BUILD/ssp/NewtWithGyro-native.ssp``: the gyro variant over the native twins."""
+    return variant_ssp(build).with_name(f"{generate.VARIANT_SSD_NAME}-native.ssp")
 
 
 def _sources(ssp_dir) -> tuple[Path, bool]:
@@ -130,14 +136,17 @@ def pack_all(fmu_paths: Mapping[str, str | Path], build: str | Path | None = Non
              native_paths: Mapping[str, str | Path] | None = None) -> list[Path]:
     """The SSPs into ``BUILD/ssp/`` from the checkout's ``ssp/``: the Newt system, its native
     twin (the same SSD over ``native_paths``, if every component has one), and the variants
-    whose extra FMU was built (GyroStabilizer, HalfVehicleBody; NewtHalfVehicle also over the
-    native twins if every one of its FMUs has one); return the archive paths."""
+    whose extra FMU was built (GyroStabilizer, HalfVehicleBody; NewtWithGyro and
+    NewtHalfVehicle also over the native twins if every one of their FMUs has one); return the
+    archive paths."""
     build = Path(build) if build is not None else paths.build_dir()
     out = [pack_ssp(fmu_paths, default_ssp(build))]
     if native_paths and all(c in native_paths for c in generate.COMPONENTS):
         out.append(pack_ssp(native_paths, native_ssp(build)))
     if generate.GYRO in fmu_paths:
         out.append(pack_variant_ssp(fmu_paths, variant_ssp(build)))
+    if native_paths and all(n in native_paths for n in generate.variant_components()):
+        out.append(pack_variant_ssp(native_paths, native_variant_ssp(build)))
     from newt_cosim.ssp import half as ssp_half  # issue #15 variant, if HalfVehicleBody was built
 
     if ssp_half.BODY in fmu_paths:

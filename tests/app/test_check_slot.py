@@ -19,6 +19,7 @@ from defusedxml import ElementTree as DET
 from c_fmus.build import C_FMU_DIR
 from c_fmus.conftest_helpers import (
     c_fmus,  # noqa: F401 (fixture)
+    gyro_native,  # noqa: F401 (fixture)
     gyro_stand_in,  # noqa: F401 (fixture)
 )
 from fmu_helpers import lying_size
@@ -95,6 +96,16 @@ def test_pythonfmu_stand_in_passes(gyro_stand_in, slot):
     report = check_slot.check_candidate(gyro_stand_in, slot)
     assert report.compatible, report.format()
     assert not any(f.topic == "variable" for f in report.findings)   # all 17 connectors present
+
+
+def test_native_stand_in_passes(gyro_native, slot, capsys):
+    """The Python-free GyroStabilizer twin: every connector, no mismatch, and the CLI says so."""
+    report = check_slot.check_candidate(gyro_native, slot)
+    assert report.compatible, report.format()
+    assert not report.mismatches
+    assert not any(f.topic == "variable" for f in report.findings)   # all 17 connectors present
+    assert _cli(gyro_native, "--slot", "gyro") == 0
+    assert "RESULT: COMPATIBLE" in capsys.readouterr().out
 
 
 def test_wrong_names_listed_and_fixed_by_mapping(c_fmus, slot, capsys):

@@ -1,11 +1,14 @@
 """The NewtWithGyro variant (ssp/gyro_slot.md): it runs and balances, a foreign FMU with the
-slot's connectors replaces the stand-in with only its SSD component changed, and multi-rate
-runs match single-rate runs where the slow FMU is smooth.
+slot's connectors replaces the stand-in with only its SSD component changed, the native (C)
+stand-in in the slot gives the PythonFMU run's results, and multi-rate runs match single-rate
+runs where the slow FMU is smooth.
 
 Tolerances (stated, with their reason):
 
 * stand-in co-simulated vs the stand-alone ``newt_physics.gyro`` integration during standstill
   (all slot inputs 0): 1e-7 rad (both integrate with rtol 1e-9; only the step splitting differs);
+* native stand-in vs the PythonFMU stand-in, every recorded signal: 1e-9 of its range (the
+  twins' back-to-back tolerance; tests/native/test_gyro_stabilizer_b2b.py finds them equal);
 * C double (ode4 at its fixed 5 ms) vs the stand-in (adaptive), at the 5 ms points:
   1e-3 of the peak roll (ode4's local error at 5 ms over a 2 s roll period is far smaller);
 * gyro at 5 ms vs 1 ms, at its 5 ms points: 1e-3 of the peak roll with held inputs (k = 0),
@@ -21,7 +24,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from c_fmus.conftest_helpers import c_fmus  # noqa: F401 (fixture)
+from c_fmus.conftest_helpers import (
+    c_fmus,  # noqa: F401 (fixture)
+    gyro_native,  # noqa: F401 (fixture)
+)
 from newt_cosim.ssp import generate as ssp_gen
 from newt_cosim.ssp import pack as ssp_pack
 from newt_physics import gyro
@@ -53,6 +59,14 @@ def double_variant(variant, c_fmus, tmp_path_factory):
                 zo.writestr(item, zi.read(item.filename))
         zo.write(c_fmus["gyro_double"], "resources/gyro_double.fmu")
     return out
+
+
+@pytest.fixture(scope="module")
+def native_variant(built_fmus, gyro_native, tmp_path_factory):
+    """The same SSP with the native GyroStabilizer twin in the slot (same file name, same SSD
+    and gust binding): only the FMU's binary differs."""
+    out = tmp_path_factory.mktemp("gyro_native_ssp") / "NewtWithGyroNativeGyro.ssp"
+    return ssp_pack.pack_variant_ssp({**built_fmus, ssp_gen.GYRO: gyro_native}, out)
 
 
 _RUNS = {}
@@ -121,6 +135,32 @@ def test_gyro_is_a_pure_sink_the_default_system_is_unchanged(variant, built_fmus
     for name in ("RigidLongitudinal.v", "RigidLongitudinal.x", "QuarterCar.y_v",
                  "FrontKinematics.F_v", "QuarterCar.N_t"):
         np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_native_stand_in_gives_the_pythonfmu_run(variant, native_variant, gyro_native):
+    """The native twin in the gyro slot under our master: every recorded signal (the gyro's
+    outputs and inputs, the Newt components') as with the PythonFMU stand-in."""
+    from fmpy import read_model_description
+
+    a, b = run(variant, 10.0), run(native_variant, 10.0)
+    assert b.status == "ok"
+    native_guid = read_model_description(str(gyro_native)).guid
+    assert b.manifest["fmus"]["GyroStabilizer"]["guid"] == native_guid   # the C twin ran
+    assert a.manifest["fmus"]["GyroStabilizer"]["guid"] != native_guid
+    assert list(a.names) == list(b.names)
+    gyro_names = [n for n in a.names if n.startswith("GyroStabilizer.")]
+    assert {"GyroStabilizer.phi", "GyroStabilizer.M_pitch", "GyroStabilizer.mode"} <= \
+        set(gyro_names)
+    np.testing.assert_array_equal(np.asarray(a.time), np.asarray(b.time))
+    worst = (0.0, "")
+    for name in a.names:
+        x, y = np.asarray(a[name], dtype=float), np.asarray(b[name], dtype=float)
+        span = float(np.ptp(x)) or max(1.0, float(np.max(np.abs(x))))
+        rel = float(np.max(np.abs(x - y))) / span
+        worst = max(worst, (rel, name))
+        assert rel <= 1e-9, f"{name}: native gyro run differs by {rel:.3g} of its range"
+    print(f"\nNewtWithGyro, native vs PythonFMU stand-in: worst {worst[0]:.2e} of range "
+          f"({worst[1]}) over {len(a.names)} signals")
 
 
 def test_foreign_double_replaces_the_stand_in(variant, double_variant):

@@ -6,7 +6,9 @@ PythonFMU run within 1e-9 of each recorded signal's range, and so under Gauss-Se
 extrapolation 2. Both SSPs are packed here from the same SSD (``newt_cosim.ssp.pack``), so the
 only difference between the two runs is the set of FMU binaries. The same for the half-vehicle
 variant (issue #15: ``NewtHalfVehicle.ssp`` against ``NewtHalfVehicle-native.ssp``, packed by
-``newt_cosim.ssp.half``).
+``newt_cosim.ssp.half``), and for the gyro variant (``NewtWithGyro.ssp`` against
+``NewtWithGyro-native.ssp``, packed by ``newt_cosim.ssp.pack.pack_variant_ssp``: every
+component native, the GyroStabilizer stand-in included).
 """
 
 from __future__ import annotations
@@ -36,6 +38,13 @@ def half_ssps(native_fmus, python_fmus, tmp_path_factory):
     return (half.pack(python_fmus, out / "python.ssp"), half.pack(native_fmus, out / "native.ssp"))
 
 
+@pytest.fixture(scope="module")
+def gyro_ssps(native_fmus, python_fmus, tmp_path_factory):
+    out = tmp_path_factory.mktemp("system_b2b_gyro")
+    return (pack.pack_variant_ssp(python_fmus, out / "python.ssp"),
+            pack.pack_variant_ssp(native_fmus, out / "native.ssp"))
+
+
 def _outputs(native_fmus, components) -> set[str]:
     """``Component.output`` of every output of every component (by its FMU's interface)."""
     return {f"{c}.{v.name}" for c, fmu in components.items()
@@ -53,6 +62,14 @@ def test_default_scenario_native_equals_pythonfmu(ssps, native_fmus, algorithm, 
 def test_half_vehicle_native_equals_pythonfmu(half_ssps, native_fmus, algorithm, extrapolation):
     outputs = _outputs(native_fmus, {c: cls.__name__ for c, cls in half.CLASSES.items()})
     _compare("NewtHalfVehicle", half_ssps, outputs, algorithm, extrapolation)
+
+
+@pytest.mark.parametrize("algorithm, extrapolation", [("jacobi", 0), ("gauss-seidel", 2)])
+def test_newt_with_gyro_native_equals_pythonfmu(gyro_ssps, native_fmus, algorithm,
+                                                extrapolation):
+    outputs = _outputs(native_fmus, {c: c for c in generate.variant_components()})
+    assert "GyroStabilizer.M_pitch" in outputs
+    _compare("NewtWithGyro", gyro_ssps, outputs, algorithm, extrapolation)
 
 
 def _compare(label, ssps, outputs, algorithm, extrapolation):

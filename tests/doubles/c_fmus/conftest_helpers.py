@@ -1,4 +1,5 @@
-"""Session fixtures: the C test-double FMUs and the pythonfmu GyroStabilizer, built once.
+"""Session fixtures: the C test-double FMUs, the pythonfmu GyroStabilizer and its native twin,
+built once.
 
 ``tests/conftest.py`` belongs to another helper, so test modules do
 ``from c_fmus.conftest_helpers import c_fmus  # noqa: F401`` (pytest then finds the fixture).
@@ -42,3 +43,13 @@ def gyro_stand_in(tmp_path_factory):
     finally:
         if added:
             del build_fmus.FMUS["GyroStabilizer"]
+
+
+@pytest.fixture(scope="session")
+def gyro_native(tmp_path_factory):
+    """The native (C) GyroStabilizer twin built by build_native, linux64 only (what this
+    process loads; the win64 DLL has its own tests in tests/native)."""
+    import build_native
+
+    out = tmp_path_factory.mktemp("gyro_native")
+    return build_native.build_all(out, only=["GyroStabilizer"], skip_win64=True)["GyroStabilizer"]
