@@ -11,9 +11,9 @@
  * uses only math, i.e. libm, on plain floats: ** is pow), so the results are bit-identical
  * where libm is.
  *
- * The equations are kept apart from the integrator: fold() evaluates the per-step constants of
- * the held inputs, derivatives() is the right-hand side and outputs_of() the algebraic outputs
- * of a state (the continuous-state interface a Model Exchange layer needs).
+ * The equations are kept apart from the integrator: fold() evaluates the constants of the held
+ * inputs, derivatives() is the right-hand side and outputs() the outputs of a state (what a
+ * Model Exchange interface needs: the continuous states are State.x).
  */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 %g ("1e-05"), not msvcrt's ("1e-005") */
@@ -362,11 +362,10 @@ int model_advance(NewtInstance *inst, double t, double h)
     return 0;
 }
 
-/* outputs: the state, the gyro's moments on the body and the motor torque */
-int model_evaluate(NewtInstance *inst)
+/* outputs: the state, the gyro's moments on the body and the motor torque at state x with the
+ * current inputs (direct feedthrough of z_v and enable) */
+static void outputs(NewtInstance *inst, const double x[NX])
 {
-    const State *st = (const State *)inst->state;
-    const double *x = st->x;
     double *r = inst->r;
     double cd = cos(x[2]), T_m, rate, M_pitch;
     Model m;
@@ -384,6 +383,11 @@ int model_evaluate(NewtInstance *inst)
     r[VR_M_yaw] = r[VR_H] * sin(x[2]) * rate;
     r[VR_dN_f_gyro] = M_pitch / r[VR_b];
     inst->i[VR_mode] = inst->i[VR_enable] ? 1 : 0;
+}
+
+int model_evaluate(NewtInstance *inst)
+{
+    outputs(inst, ((const State *)inst->state)->x);
     return 0;
 }
 

@@ -13,6 +13,8 @@ component native, the GyroStabilizer stand-in included).
 
 from __future__ import annotations
 
+import zipfile
+
 import numpy as np
 import pytest
 from fmpy import read_model_description
@@ -40,9 +42,15 @@ def half_ssps(native_fmus, python_fmus, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def gyro_ssps(native_fmus, python_fmus, tmp_path_factory):
-    out = tmp_path_factory.mktemp("system_b2b_gyro")
-    return (pack.pack_variant_ssp(python_fmus, out / "python.ssp"),
-            pack.pack_variant_ssp(native_fmus, out / "native.ssp"))
+    """NewtWithGyro.ssp and NewtWithGyro-native.ssp as ``python build_fmus.py`` packs them
+    (``pack.pack_all`` into a build root)."""
+    build = tmp_path_factory.mktemp("system_b2b_gyro")
+    archives = pack.pack_all(python_fmus, build, native_paths=native_fmus)
+    ssps = (pack.variant_ssp(build), pack.native_variant_ssp(build))
+    assert set(ssps) <= set(archives) and ssps[1].name == "NewtWithGyro-native.ssp", archives
+    with zipfile.ZipFile(ssps[1]) as zf:
+        assert zf.read("resources/GyroStabilizer.fmu") == native_fmus["GyroStabilizer"].read_bytes()
+    return ssps
 
 
 def _outputs(native_fmus, components) -> set[str]:
