@@ -84,15 +84,20 @@ static double gimbal_torque(const Model *m, const double x[NX], double cd)
     return m->srv * (u_cmd - x[3]) - m->H * cd * x[1];
 }
 
-/* derivatives: (phi_dot, phi_dd, delta_dot, delta_dd) for held inputs */
-static void derivatives(const Model *m, const double x[NX], double dx[NX])
+/* derivatives: (phi_dot, phi_dd, delta_dot, delta_dd) for held inputs; -1 (nothing written)
+ * for an infinite angle, where Python's math.sin/cos raise ("math domain error") */
+static int derivatives(const Model *m, const double x[NX], double dx[NX])
 {
-    double cd = cos(x[2]);
-    double M_roll = -m->H * cd * (x[3] + m->theta_dot);
+    double cd, M_roll;
+    if (isinf(x[0]) || isinf(x[2]))
+        return -1;
+    cd = cos(x[2]);
+    M_roll = -m->H * cd * (x[3] + m->theta_dot);
     dx[0] = x[1];
     dx[1] = (m->mgh * sin(x[0]) + M_roll + m->M_d - m->F_h * cos(x[0])) / m->I_x;
     dx[2] = x[3];
     dx[3] = (gimbal_torque(m, x, cd) + m->H * cd * x[1]) / m->I_g;
+    return 0;
 }
 
 /* Python's repr of a 4-tuple of floats, "(0.1, 0.0, nan, 0.0)" */
@@ -153,7 +158,7 @@ static const double E7 = -1.0 / 40.0;
  * and becomes the next one. 0, or -1 after newt_error (y then undefined). */
 static int advance(NewtInstance *inst, double y[NX], const Model *m, double dt, double *h0)
 {
-    double k1[NX], k2[NX], k3[NX], k4[NX], k5[NX], k6[NX], k7[NX], z[NX], y5[NX];
+    double k1[NX], k2[NX], k3[NX], k4[NX], k5[NX], k6[NX], k7[NX], z[NX], y5[NX], x0[NX];
     double t = 0.0, h_try;
     char buf[200], v[32];
     int n, i;
@@ -162,30 +167,39 @@ static int advance(NewtInstance *inst, double y[NX], const Model *m, double dt, 
     if (dt == 0.0)
         return 0; /* state and *h0 as they are (h0 or 0.0) */
     h_try = *h0 != 0.0 ? *h0 : dt;
-    derivatives(m, y, k1);
+    for (i = 0; i < NX; i++)
+        x0[i] = y[i];
+    if (derivatives(m, y, k1))
+        goto overflow;
     for (n = 0; n < MAX_SUBSTEPS; n++) {
         int last = t + h_try >= dt * (1.0 - 1e-12);
         double h = last ? dt - t : h_try, err = 0.0, fac;
         for (i = 0; i < NX; i++)
             z[i] = y[i] + h * A21 * k1[i];
-        derivatives(m, z, k2);
+        if (derivatives(m, z, k2))
+            goto overflow;
         for (i = 0; i < NX; i++)
             z[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-        derivatives(m, z, k3);
+        if (derivatives(m, z, k3))
+            goto overflow;
         for (i = 0; i < NX; i++)
             z[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        derivatives(m, z, k4);
+        if (derivatives(m, z, k4))
+            goto overflow;
         for (i = 0; i < NX; i++)
             z[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        derivatives(m, z, k5);
+        if (derivatives(m, z, k5))
+            goto overflow;
         for (i = 0; i < NX; i++)
             z[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] +
                                A65 * k5[i]);
-        derivatives(m, z, k6);
+        if (derivatives(m, z, k6))
+            goto overflow;
         for (i = 0; i < NX; i++)
             y5[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] +
                                 B6 * k6[i]);
-        derivatives(m, y5, k7); /* FSAL: k1 of the next step */
+        if (derivatives(m, y5, k7)) /* FSAL: k1 of the next step */
+            goto overflow;
         for (i = 0; i < NX; i++) {
             double e = fabs(h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] +
                                  E6 * k6[i] + E7 * k7[i]));
@@ -235,6 +249,10 @@ static int advance(NewtInstance *inst, double y[NX], const Model *m, double dt, 
     newt_error(inst, "gyro integrator needed more than %d internal steps for dt = %s s (stiff "
                "or diverging state %s)", MAX_SUBSTEPS, newt_repr(dt, v),
                tuple_repr(y, buf, sizeof buf));
+    return -1;
+overflow:
+    newt_error(inst, "gyro integration overflowed in a step of %s s from the state %s (an input "
+               "or parameter is too large)", newt_repr(dt, v), tuple_repr(x0, buf, sizeof buf));
     return -1;
 }
 

@@ -386,41 +386,47 @@ def advance(x: GyroState, u: GyroInputs, dt: float, p: GyroParameters, rtol: flo
     y = tuple(x)
     t = 0.0
     h_try = h0 if h0 else dt
-    k1 = f(*y)
-    for _ in range(_MAX_SUBSTEPS):
-        last = t + h_try >= dt * (1.0 - 1e-12)
-        h = dt - t if last else h_try
-        k2 = f(*[a + h * _A21 * d1 for a, d1 in zip(y, k1, strict=True)])
-        k3 = f(*[a + h * (_A31 * d1 + _A32 * d2) for a, d1, d2 in zip(y, k1, k2, strict=True)])
-        k4 = f(*[a + h * (_A41 * d1 + _A42 * d2 + _A43 * d3)
-                 for a, d1, d2, d3 in zip(y, k1, k2, k3, strict=True)])
-        k5 = f(*[a + h * (_A51 * d1 + _A52 * d2 + _A53 * d3 + _A54 * d4)
-                 for a, d1, d2, d3, d4 in zip(y, k1, k2, k3, k4, strict=True)])
-        k6 = f(*[a + h * (_A61 * d1 + _A62 * d2 + _A63 * d3 + _A64 * d4 + _A65 * d5)
-                 for a, d1, d2, d3, d4, d5 in zip(y, k1, k2, k3, k4, k5, strict=True)])
-        y5 = tuple(a + h * (_B1 * d1 + _B3 * d3 + _B4 * d4 + _B5 * d5 + _B6 * d6)
-                   for a, d1, d3, d4, d5, d6 in zip(y, k1, k3, k4, k5, k6, strict=True))
-        k7 = f(*y5)                                   # FSAL: k1 of the next step
-        err = 0.0
-        for a, b, d1, d3, d4, d5, d6, d7 in zip(y, y5, k1, k3, k4, k5, k6, k7, strict=True):
-            e = abs(h * (_E1 * d1 + _E3 * d3 + _E4 * d4 + _E5 * d5 + _E6 * d6 + _E7 * d7))
-            e /= atol + rtol * max(abs(a), abs(b))
-            if e > err:
-                err = e
-        fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
-        if err <= 1.0:
-            if not all(math.isfinite(c) for c in y5):
-                raise BalanceError(f"gyro state became non-finite: {y5}")
-            state = GyroState(*y5)
-            check_limits(state, p)
-            if last:
-                # next guess: what this step proposes, but not less than the untruncated trial
-                return state, max(h * fac, h_try) if h < h_try else h * fac
-            t += h
-            y, k1 = y5, k7
-        h_try = h * fac
-    raise BalanceError(f"gyro integrator needed more than {_MAX_SUBSTEPS} internal steps for "
-                       f"dt = {dt} s (stiff or diverging state {y})")
+    try:
+        k1 = f(*y)
+        for _ in range(_MAX_SUBSTEPS):
+            last = t + h_try >= dt * (1.0 - 1e-12)
+            h = dt - t if last else h_try
+            k2 = f(*[a + h * _A21 * d1 for a, d1 in zip(y, k1, strict=True)])
+            k3 = f(*[a + h * (_A31 * d1 + _A32 * d2) for a, d1, d2 in zip(y, k1, k2, strict=True)])
+            k4 = f(*[a + h * (_A41 * d1 + _A42 * d2 + _A43 * d3)
+                     for a, d1, d2, d3 in zip(y, k1, k2, k3, strict=True)])
+            k5 = f(*[a + h * (_A51 * d1 + _A52 * d2 + _A53 * d3 + _A54 * d4)
+                     for a, d1, d2, d3, d4 in zip(y, k1, k2, k3, k4, strict=True)])
+            k6 = f(*[a + h * (_A61 * d1 + _A62 * d2 + _A63 * d3 + _A64 * d4 + _A65 * d5)
+                     for a, d1, d2, d3, d4, d5 in zip(y, k1, k2, k3, k4, k5, strict=True)])
+            y5 = tuple(a + h * (_B1 * d1 + _B3 * d3 + _B4 * d4 + _B5 * d5 + _B6 * d6)
+                       for a, d1, d3, d4, d5, d6 in zip(y, k1, k3, k4, k5, k6, strict=True))
+            k7 = f(*y5)                                   # FSAL: k1 of the next step
+            err = 0.0
+            for a, b, d1, d3, d4, d5, d6, d7 in zip(y, y5, k1, k3, k4, k5, k6, k7, strict=True):
+                e = abs(h * (_E1 * d1 + _E3 * d3 + _E4 * d4 + _E5 * d5 + _E6 * d6 + _E7 * d7))
+                e /= atol + rtol * max(abs(a), abs(b))
+                if e > err:
+                    err = e
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+            if err <= 1.0:
+                if not all(math.isfinite(c) for c in y5):
+                    raise BalanceError(f"gyro state became non-finite: {y5}")
+                state = GyroState(*y5)
+                check_limits(state, p)
+                if last:
+                    # next guess: what this step proposes, but not less than the untruncated trial
+                    return state, max(h * fac, h_try) if h < h_try else h * fac
+                t += h
+                y, k1 = y5, k7
+            h_try = h * fac
+        raise BalanceError(f"gyro integrator needed more than {_MAX_SUBSTEPS} internal steps for "
+                           f"dt = {dt} s (stiff or diverging state {y})")
+    except BalanceError:
+        raise
+    except ValueError:  # math.sin/cos of an infinite trial state: "math domain error"
+        raise BalanceError(f"gyro integration overflowed in a step of {dt} s from the state "
+                           f"{tuple(x)} (an input or parameter is too large)") from None
 
 
 class Pulse(NamedTuple):

@@ -8,8 +8,9 @@ output (Real and the Integer mode) and calculated parameter.
     return, the controller off, invalid parameters now and then: same message), random held
     inputs, initial roll, gusts whose edges fall inside a step, step sizes from 0.1 ms to 0.5 s
     (capsizing and the gimbal leaving its range: the same refusal);
-(c) each refusal of the model (capsize, gimbal range, the integrator's work bound) word for
-    word, and the invalid parameters with the Python twin's messages;
+(c) each refusal of the model (capsize, gimbal range, the integrator's work bound, an
+    overflowing trial step) word for word, and the invalid parameters with the Python twin's
+    messages;
 (d) the native FMU state round-trips bitwise (get/set and serialised), the first trial internal
     step included.
 Agreement: within 1e-10 of each signal's range (b2b.TOLERANCE); tables with -s or in
@@ -150,7 +151,10 @@ def _held(h, n, **inputs):
     ({"omega_srv": 1e6, "phi0": 0.01}, _held(1.0, 1),
      "gyro integrator needed more than 100000 internal steps for dt = 1.0 s (stiff or "
      "diverging state ("),
-], ids=["capsize", "gimbal_range", "work_bound"])
+    # an absurd pitch rate: the precession moment overflows, a trial state goes infinite
+    ({}, _held(1e-3, 1, z_v=1e308), "gyro integration overflowed in a step of 0.001 s from the "
+     "state (0.0, 0.0, 0.0, 0.0) (an input or parameter is too large)"),
+], ids=["capsize", "gimbal_range", "work_bound", "overflow"])
 def test_refusals_same_message(dirs, params, steps, words):
     run = run_both(dirs, params, steps)  # asserts the two messages equal
     assert run["error"] is not None and run["error"].startswith(words), run["error"]
