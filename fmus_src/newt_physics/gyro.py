@@ -191,6 +191,15 @@ class GyroParameters:
         return self.m * self.g * self.h_g
 
 
+def _square(x: float) -> float:
+    """``x ** 2``, inf where it overflows (Python's float ** raises OverflowError there; the
+    caller's finiteness check then names the parameter)."""
+    try:
+        return x ** 2
+    except OverflowError:
+        return math.inf
+
+
 def design_gains(I_x: float, mgh: float, H: float, omega_n: float, zeta: float,
                  a_c: float) -> tuple[float, float, float]:
     """Gains ``(K_p, K_d, K_c)`` placing the ideal-servo roots at ``-a_c`` and the pair
@@ -200,8 +209,8 @@ def design_gains(I_x: float, mgh: float, H: float, omega_n: float, zeta: float,
     ``I_x (s + a_c)(s^2 + 2 zeta omega_n s + omega_n^2)``. ``H`` does not enter (u is scaled by
     1/H).
     """
-    K_c = a_c * omega_n ** 2 * I_x / mgh
-    K_p = mgh + I_x * (omega_n ** 2 + 2.0 * zeta * omega_n * a_c)
+    K_c = a_c * _square(omega_n) * I_x / mgh
+    K_p = mgh + I_x * (_square(omega_n) + 2.0 * zeta * omega_n * a_c)
     K_d = I_x * (2.0 * zeta * omega_n + a_c + K_c)
     return K_p, K_d, K_c
 
@@ -229,8 +238,9 @@ def gyro_parameters(values: Mapping[str, float] | None = None,
     b = check_positive("b", v["b"], "m")
     x_g = check_range("x_g", v["x_g"], 0.0, b, "m")
     k_x = check_positive("k_x", v["k_x"], "m", allow_zero=True)
-    I_x = check_positive("I_x", v.get("I_x", m * (h_g ** 2 + k_x ** 2)), "kg.m2")
-    I_s = 0.5 * check_positive("m_s", v["m_s"], "kg") * check_positive("r_s", v["r_s"], "m") ** 2
+    I_x = check_positive("I_x", v.get("I_x", m * (_square(h_g) + _square(k_x))), "kg.m2")
+    m_s = check_positive("m_s", v["m_s"], "kg")
+    I_s = 0.5 * m_s * _square(check_positive("r_s", v["r_s"], "m"))
     H = check_positive("H", v.get("H", I_s * check_finite("Omega_s", v["Omega_s"], "rad/s")),
                        "N.m.s", allow_zero=True)
     I_g = check_positive("I_g", v["I_g"], "kg.m2")
@@ -376,41 +386,47 @@ def advance(x: GyroState, u: GyroInputs, dt: float, p: GyroParameters, rtol: flo
     y = tuple(x)
     t = 0.0
     h_try = h0 if h0 else dt
-    k1 = f(*y)
-    for _ in range(_MAX_SUBSTEPS):
-        last = t + h_try >= dt * (1.0 - 1e-12)
-        h = dt - t if last else h_try
-        k2 = f(*[a + h * _A21 * d1 for a, d1 in zip(y, k1, strict=True)])
-        k3 = f(*[a + h * (_A31 * d1 + _A32 * d2) for a, d1, d2 in zip(y, k1, k2, strict=True)])
-        k4 = f(*[a + h * (_A41 * d1 + _A42 * d2 + _A43 * d3)
-                 for a, d1, d2, d3 in zip(y, k1, k2, k3, strict=True)])
-        k5 = f(*[a + h * (_A51 * d1 + _A52 * d2 + _A53 * d3 + _A54 * d4)
-                 for a, d1, d2, d3, d4 in zip(y, k1, k2, k3, k4, strict=True)])
-        k6 = f(*[a + h * (_A61 * d1 + _A62 * d2 + _A63 * d3 + _A64 * d4 + _A65 * d5)
-                 for a, d1, d2, d3, d4, d5 in zip(y, k1, k2, k3, k4, k5, strict=True)])
-        y5 = tuple(a + h * (_B1 * d1 + _B3 * d3 + _B4 * d4 + _B5 * d5 + _B6 * d6)
-                   for a, d1, d3, d4, d5, d6 in zip(y, k1, k3, k4, k5, k6, strict=True))
-        k7 = f(*y5)                                   # FSAL: k1 of the next step
-        err = 0.0
-        for a, b, d1, d3, d4, d5, d6, d7 in zip(y, y5, k1, k3, k4, k5, k6, k7, strict=True):
-            e = abs(h * (_E1 * d1 + _E3 * d3 + _E4 * d4 + _E5 * d5 + _E6 * d6 + _E7 * d7))
-            e /= atol + rtol * max(abs(a), abs(b))
-            if e > err:
-                err = e
-        fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
-        if err <= 1.0:
-            if not all(math.isfinite(c) for c in y5):
-                raise BalanceError(f"gyro state became non-finite: {y5}")
-            state = GyroState(*y5)
-            check_limits(state, p)
-            if last:
-                # next guess: what this step proposes, but not less than the untruncated trial
-                return state, max(h * fac, h_try) if h < h_try else h * fac
-            t += h
-            y, k1 = y5, k7
-        h_try = h * fac
-    raise BalanceError(f"gyro integrator needed more than {_MAX_SUBSTEPS} internal steps for "
-                       f"dt = {dt} s (stiff or diverging state {y})")
+    try:
+        k1 = f(*y)
+        for _ in range(_MAX_SUBSTEPS):
+            last = t + h_try >= dt * (1.0 - 1e-12)
+            h = dt - t if last else h_try
+            k2 = f(*[a + h * _A21 * d1 for a, d1 in zip(y, k1, strict=True)])
+            k3 = f(*[a + h * (_A31 * d1 + _A32 * d2) for a, d1, d2 in zip(y, k1, k2, strict=True)])
+            k4 = f(*[a + h * (_A41 * d1 + _A42 * d2 + _A43 * d3)
+                     for a, d1, d2, d3 in zip(y, k1, k2, k3, strict=True)])
+            k5 = f(*[a + h * (_A51 * d1 + _A52 * d2 + _A53 * d3 + _A54 * d4)
+                     for a, d1, d2, d3, d4 in zip(y, k1, k2, k3, k4, strict=True)])
+            k6 = f(*[a + h * (_A61 * d1 + _A62 * d2 + _A63 * d3 + _A64 * d4 + _A65 * d5)
+                     for a, d1, d2, d3, d4, d5 in zip(y, k1, k2, k3, k4, k5, strict=True)])
+            y5 = tuple(a + h * (_B1 * d1 + _B3 * d3 + _B4 * d4 + _B5 * d5 + _B6 * d6)
+                       for a, d1, d3, d4, d5, d6 in zip(y, k1, k3, k4, k5, k6, strict=True))
+            k7 = f(*y5)                                   # FSAL: k1 of the next step
+            err = 0.0
+            for a, b, d1, d3, d4, d5, d6, d7 in zip(y, y5, k1, k3, k4, k5, k6, k7, strict=True):
+                e = abs(h * (_E1 * d1 + _E3 * d3 + _E4 * d4 + _E5 * d5 + _E6 * d6 + _E7 * d7))
+                e /= atol + rtol * max(abs(a), abs(b))
+                if e > err:
+                    err = e
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+            if err <= 1.0:
+                if not all(math.isfinite(c) for c in y5):
+                    raise BalanceError(f"gyro state became non-finite: {y5}")
+                state = GyroState(*y5)
+                check_limits(state, p)
+                if last:
+                    # next guess: what this step proposes, but not less than the untruncated trial
+                    return state, max(h * fac, h_try) if h < h_try else h * fac
+                t += h
+                y, k1 = y5, k7
+            h_try = h * fac
+        raise BalanceError(f"gyro integrator needed more than {_MAX_SUBSTEPS} internal steps for "
+                           f"dt = {dt} s (stiff or diverging state {y})")
+    except BalanceError:
+        raise
+    except ValueError:  # math.sin/cos of an infinite trial state: "math domain error"
+        raise BalanceError(f"gyro integration overflowed in a step of {dt} s from the state "
+                           f"{tuple(x)} (an input or parameter is too large)") from None
 
 
 class Pulse(NamedTuple):
