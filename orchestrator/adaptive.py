@@ -114,8 +114,9 @@ def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explic
 
 def rollback_support(system):
     """``(all can roll back, [components that cannot])`` from the model descriptions."""
-    cannot = [c.name for c in system.components
-              if not c.model_description.coSimulation.canGetAndSetFMUstate]
+    md = [(c.name, c.model_description) for c in system.components]
+    cannot = [name for name, m in md
+              if not (m.coSimulation or m.modelExchange).canGetAndSetFMUstate]
     return not cannot, cannot
 
 

@@ -81,6 +81,9 @@ def load():
 
 def unsupported(m, q):
     """Why the kernel cannot step this master (None if it can)."""
+    why = step_kernel.without_c_entry_points([s.inst for s in m.slots])
+    if why:
+        return why
     if m.a.tolerance is None or m.iterative:
         return "python (iterative coupling)" if m.iterative else "python (no tolerance)"
     if not m.rollback:

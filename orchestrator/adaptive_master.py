@@ -7,10 +7,9 @@ through ctypes views; rows 1..: the accepted ones, newest first) and ``th`` thei
 """
 
 import math
-from ctypes import byref
 
 import numpy as np
-from fmpy.fmi2 import fmi2FMUstate, fmi2Real
+from fmpy.fmi2 import fmi2Real
 
 from .adaptive import GROW, SAFETY, SHRINK, StepHistory, _Discarded, _floor, mean_weights
 from .algorithms import read_variables
@@ -182,29 +181,20 @@ class AdaptiveMaster:
 
     # ------------------------------------------------------------------ states
 
-    # raw FMI entry points: FMPy's wrappers cost more than the master's whole step
     def _save(self, t):
-        new = []
-        for s in self.slots:
-            st = fmi2FMUstate()
-            status = s.inst.fmu._functions["fmi2GetFMUstate"](s.inst.component, byref(st))
-            if status > 1:
-                s.inst.raise_status("fmi2GetFMUstate", status, t)
-            new.append(st)
+        new = [s.inst.get_state(t) for s in self.slots]
         self._free()
         self._states = new
 
     def _restore(self, t):
         for s, st in zip(self.slots, self._states, strict=True):
-            status = s.inst.fmu._functions["fmi2SetFMUstate"](s.inst.component, st)
-            if status > 1:
-                s.inst.raise_status("fmi2SetFMUstate", status, t)
+            s.inst.set_state(st, t)
 
     def _free(self):
         if self._states:
             for s, st in zip(self.slots, self._states, strict=True):
                 try:
-                    s.inst.fmu._functions["fmi2FreeFMUstate"](s.inst.component, byref(st))
+                    s.inst.free_state(st)
                 except Exception:      # freeing must not mask the run's own result
                     pass
         self._states = None

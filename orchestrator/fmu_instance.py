@@ -37,6 +37,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2FMUstate,
     fmi2Integer,
     fmi2Real,
     fmi2String,
@@ -242,6 +243,24 @@ class FMUInstance:
 
     def terminate(self):
         self._call("fmi2Terminate")
+
+    # the component's state for a rollback (raw entry points: FMPy's wrappers cost more than
+    # the master's whole step)
+    def get_state(self, t=None):
+        st = fmi2FMUstate()
+        status = self.fmu._functions["fmi2GetFMUstate"](self.component, ctypes.byref(st))
+        if status > 1:
+            self.raise_status("fmi2GetFMUstate", status, t)
+        return st
+
+    def set_state(self, state, t=None):
+        status = self.fmu._functions["fmi2SetFMUstate"](self.component, state)
+        if status > 1:
+            self.raise_status("fmi2SetFMUstate", status, t)
+
+    def free_state(self, state):
+        if state:
+            self.fmu._functions["fmi2FreeFMUstate"](self.component, ctypes.byref(state))
 
     def close(self, terminate=True):
         """Terminate (if allowed) and free the instance, unload the library, remove files.

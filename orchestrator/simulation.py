@@ -17,6 +17,7 @@ from .errors import OrchestratorError, OutputError, SimulationError, SimulationI
 from .fmu_instance import FMUInstance
 from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
+from .model_exchange import ModelExchangeInstance, resolve_integrator_tolerance
 from .multirate import resolve_steps
 from .observers import (
     Recorder,
@@ -97,6 +98,7 @@ class RunSettings:
     quantum: float = None        # the step all of them divide, whether every FMU can roll
     rollback: bool = False       # back, and its stop time
     end_time: float = None
+    integrator_tolerance: object = None   # Model Exchange components: float or {name: float}
 
     @property
     def stop_time(self):
@@ -136,7 +138,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
              raise_on_failure=True, component_steps=None, cache=None, tolerance=None,
              min_step=None, max_step=None, coupling="explicit", coupling_tolerance=1e-6,
              max_iterations=50, acceleration="anderson", power_bonds=None,
-             trace_coupling=False):
+             trace_coupling=False, integrator_tolerance=None):
     """Run a co-simulation of the system in an SSP.
 
     Parameters
@@ -189,6 +191,10 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         Variable-step/iterative runs: keep, per accepted step, the value every connected input
         was held at and its estimated defect (``result.steps['coupling']``; 16 bytes per
         connection and step, so off by default).
+    integrator_tolerance : float, mapping 'Component' -> float or list of 'Component=RTOL'
+        Relative tolerance of the integrator of the Model Exchange components (all of them,
+        or by name); default: each FMU's DefaultExperiment tolerance, else 1e-6
+        (:mod:`orchestrator.model_exchange`).
 
     Returns
     -------
@@ -205,6 +211,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
                                   coupling_tolerance, max_iterations, acceleration,
                                   list(power_bonds or ()) + ssd_bonds(ssd),
                                   bonds_given=bool(power_bonds))
+        integrator_tolerance = resolve_integrator_tolerance(system, integrator_tolerance)
         if adaptive is not None and trace_coupling:
             adaptive = dataclasses.replace(adaptive, trace=True)
         if adaptive is not None:
@@ -214,7 +221,9 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
                                           init_tolerance=init_tolerance,
                                           init_max_iterations=init_max_iterations,
                                           progress=progress, cache=cache,
-                                          raise_on_failure=raise_on_failure), wall0=wall0)
+                                          raise_on_failure=raise_on_failure,
+                                          integrator_tolerance=integrator_tolerance),
+                                      wall0=wall0)
         if step is None:
             raise SimulationError("no macro step given")
         n_steps = _steps(float(t0), float(t1), float(step))
@@ -230,7 +239,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
             start_time=float(t0), step=float(step), n_steps=n_steps, algorithm=algorithm,
             extrapolation=extrapolation, step_multiples=tuple(multiples),
             init_tolerance=init_tolerance, init_max_iterations=init_max_iterations,
-            out_dir=out_dir, progress=progress, raise_on_failure=raise_on_failure, cache=cache)
+            out_dir=out_dir, progress=progress, raise_on_failure=raise_on_failure, cache=cache,
+            integrator_tolerance=integrator_tolerance)
         return _run(system, pkg, manifest, recorded, sources, settings, wall0)
 
 
@@ -348,8 +358,7 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old_handlers[sig] = signal.signal(sig, stop)
         for c in system.components:
-            instances.append(FMUInstance(c.name, c.fmu_path, c.model_description,
-                                         cache=settings.cache, sha256=c.sha256))
+            instances.append(new_instance(c, settings))
             stop.check(t0)
         for inst in instances:
             inst.instantiate()
@@ -408,6 +417,9 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
         if bar is not None:
             bar.close()
         logs = {inst.name: list(inst.log_lines) for inst in instances}
+        me = {inst.name: inst.report() for inst in instances if hasattr(inst, "report")}
+        if me:
+            manifest["model_exchange"] = me
         for inst in instances:
             try:
                 inst.close(terminate=error is None or inst.failed_status is None)
@@ -460,6 +472,21 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             error.result = result
             raise error
     return result
+
+
+def new_instance(component, settings):
+    """The instance of a checked component: an FMI 2.0 co-simulation FMU, or a Model
+    Exchange FMU (FMI 2.0 or 3.0, no co-simulation interface) that the master integrates
+    (:mod:`orchestrator.model_exchange`, with ``settings.integrator_tolerance``)."""
+    c = component
+    if c.model_description.coSimulation is None:
+        tol = settings.integrator_tolerance
+        if isinstance(tol, dict):
+            tol = tol.get(c.name)
+        return ModelExchangeInstance(c.name, c.fmu_path, c.model_description,
+                                     cache=settings.cache, sha256=c.sha256, tolerance=tol)
+    return FMUInstance(c.name, c.fmu_path, c.model_description, cache=settings.cache,
+                       sha256=c.sha256)
 
 
 def _stepper(master, rec, t0, h, manifest):

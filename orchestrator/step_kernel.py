@@ -325,8 +325,22 @@ class _Compiler:
                           self.err("fmi", s.index, "fmi2GetBoolean", dt)]
 
 
+def without_c_entry_points(instances):
+    """Why a C kernel cannot call these components (None if it can): the components whose
+    ``capabilities.c_entry_points`` is false (e.g. Model Exchange components, which the
+    master integrates in Python). Both kernels ask this, so the rule lives here once."""
+    names = [i.name for i in instances
+             if not getattr(getattr(i, "capabilities", None), "c_entry_points", True)]
+    if names:
+        return f"python (no C entry points: {', '.join(names)})"
+    return None
+
+
 def unsupported(master):
     """Why the kernel cannot run this master's plans (None if it can)."""
+    why = without_c_entry_points([s.inst for s in master.slots])
+    if why:
+        return why
     if any(s.src_n for s in master.slots):
         return "python (input manipulators are Python callables)"
     return None

@@ -134,8 +134,9 @@ def variable_unit(var):
 # --------------------------------------------------------------------------- FMUs
 
 def read_fmu(path, name, display=None):
-    """Read and check an FMU's model description (FMI 2.0, co-simulation, a binary for this
-    platform, safe archive members).
+    """Read and check an FMU's model description (FMI 2.0 co-simulation, or FMI 2.0 / 3.0
+    Model Exchange without a co-simulation interface; a binary for this platform, safe
+    archive members).
 
     Nothing of the FMU is executed here; its binary runs when it is instantiated
     (:class:`~orchestrator.fmu_instance.FMUInstance`), as in any FMI tool.
@@ -180,7 +181,8 @@ def read_fmu(path, name, display=None):
     except DET.ParseError as exc:
         raise FMUError(f"malformed XML: {exc}", file=md_name, component=name) from None
     version = root.get("fmiVersion")
-    if version != "2.0":
+    me_only = model_exchange_only(root)
+    if version != "2.0" and not (me_only and version == "3.0"):
         raise FMUError(f"FMI version {version!r} is not supported (FMI 2.0 required)",
                        file=md_name, component=name)
     try:
@@ -188,17 +190,19 @@ def read_fmu(path, name, display=None):
     except Exception as exc:
         raise FMUError(f"cannot read modelDescription.xml: {exc}", file=md_name,
                        component=name) from None
-    if md.fmiVersion != "2.0":
+    if md.fmiVersion != version:
         raise FMUError(f"FMI version {md.fmiVersion} is not supported (FMI 2.0 required)",
                        file=md_name, component=name)
-    if md.coSimulation is None:
-        kind = "model-exchange-only" if md.modelExchange is not None else "neither CS nor ME"
-        raise FMUError(f"FMU is {kind}; this master needs FMI 2.0 co-simulation",
+    if md.coSimulation is None and md.modelExchange is None:
+        raise FMUError("FMU declares neither <CoSimulation> nor <ModelExchange>",
                        file=md_name, component=name)
     if not md.guid:
         raise FMUError("modelDescription.xml has no guid", file=md_name, component=name)
-    mid = md.coSimulation.modelIdentifier
-    binary = f"binaries/{fmpy.platform}/{mid}{fmpy.sharedLibraryExtension}"
+    if me_only:
+        check_model_exchange(md, md_name, name)
+    mid = (md.coSimulation or md.modelExchange).modelIdentifier
+    platform = fmpy.platform_tuple if version == "3.0" else fmpy.platform
+    binary = f"binaries/{platform}/{mid}{fmpy.sharedLibraryExtension}"
     if binary not in names:
         have = sorted({n.split("/")[1] for n in names
                        if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1]})
@@ -208,6 +212,42 @@ def read_fmu(path, name, display=None):
                        + ("; C sources are included, compile them for this platform" if src
                           else "") + ")", file=shown, component=name)
     return md
+
+
+# --------------------------------------------------------------------------- Model Exchange
+
+# FMI 3.0 variable types a Model Exchange component exchanges, as the FMI 2.0 types the master
+# works with (the FMI 3.0 co-simulation support carries the whole FMI 3.0 type system)
+_FMI3_AS_FMI2 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+def model_exchange_only(root):
+    """Whether an FMU (its parsed modelDescription root) is run as Model Exchange: it has a
+    ``<ModelExchange>`` interface and no ``<CoSimulation>`` one (FMI 2.0 or 3.0). The master
+    then integrates it itself (:class:`orchestrator.model_exchange.ModelExchangeInstance`)."""
+    return root.find("ModelExchange") is not None and root.find("CoSimulation") is None
+
+
+def check_model_exchange(md, md_name, name):
+    """Check a Model Exchange FMU's model description, and give the variables of an FMI 3.0
+    one the FMI 2.0 type names of the master (``Float64`` -> ``Real``, ``Int32`` ->
+    ``Integer``). Refuses, naming the variable, an
+    exchanged variable (input, output, parameter) of another FMI 3.0 type or with
+    dimensions."""
+    if md.fmiVersion != "3.0":
+        return
+    for v in md.modelVariables:
+        t = v.type
+        exchanged = v.causality in ("input", "output", "parameter", "calculatedParameter")
+        if getattr(v, "dimensions", None) and exchanged:
+            raise FMUError(f"array variable '{v.name}' is not supported in a Model Exchange "
+                           "component", file=md_name, component=name, variable=v.name)
+        if t in _FMI3_AS_FMI2:
+            v.type = _FMI3_AS_FMI2[t]
+        elif exchanged:
+            raise FMUError(f"variable '{v.name}' of FMI 3.0 type {t} is not supported in a "
+                           f"Model Exchange component (supported: {', '.join(_FMI3_AS_FMI2)})",
+                           file=md_name, component=name, variable=v.name)
 
 
 def _feedthrough(md):

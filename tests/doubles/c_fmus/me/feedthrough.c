@@ -1,0 +1,12 @@
+/* MEFeedthrough: y = gain u, n_out = n_in, b_out = b_in; no states, no events. */
+#include "model.h"
+
+void model_update(Model *m) {
+    m->r[vr_y] = m->r[vr_gain] * m->r[vr_u];
+    m->i[vr_n_out] = m->i[vr_n_in];
+    m->i[vr_b_out] = m->i[vr_b_in];
+}
+
+void model_indicators(const Model *m, double z[]) { (void)m; (void)z; }
+void model_initialize(Model *m) { m->next_event_defined = 0; }
+int model_event(Model *m) { m->states_changed = 0; return 0; }
