@@ -89,15 +89,18 @@ MODELS = {m.name: m for m in [
                "counter value at which the FMU asks to end the simulation (0: never)")],
           stop_time=5.0, source="stair"),
     Model("MEFeedthrough", "{6b1f0a52-3c11-4f0e-9d2e-1b9a6c0e7a04}",
-          "direct feedthrough: y = gain u, n_out = n_in, b_out = b_in (no states)",
+          "direct feedthrough: y = gain u, n_out = n_in, b_out = b_in (no states); positive = "
+          "u > 0, a discrete state updated at the event of u crossing zero",
           [Var("u", "input", "Real", 0.0, "m", "Real input"),
            Var("y", "output", "Real", None, "m", "gain times u", depends=("u",)),
            Var("gain", "parameter", "Real", 2.0, "1", "gain from u to y"),
            Var("n_in", "input", "Integer", 0, None, "Integer input"),
            Var("n_out", "output", "Integer", None, None, "equals n_in", depends=("n_in",)),
            Var("b_in", "input", "Boolean", False, None, "Boolean input"),
-           Var("b_out", "output", "Boolean", None, None, "equals b_in", depends=("b_in",))],
-          stop_time=1.0, source="feedthrough"),
+           Var("b_out", "output", "Boolean", None, None, "equals b_in", depends=("b_in",)),
+           Var("positive", "output", "Boolean", False, None,
+               "u > 0, updated only at events (u crossing zero)", depends=("u",))],
+          indicators=("u",), stop_time=1.0, source="feedthrough"),
 ]}
 
 
