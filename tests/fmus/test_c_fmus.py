@@ -131,10 +131,9 @@ def test_me_only_fmu_is_recognised_as_not_cosimulation(c_fmus):
     assert r["y"][-1] == pytest.approx(1.0 - math.exp(-2.0 / 0.5), abs=1e-3)
 
 
-def test_master_refuses_the_me_only_fmu(c_fmus):
-    from orchestrator.errors import FMUError
+def test_master_reads_the_me_only_fmu_as_model_exchange(c_fmus):
     from orchestrator.system import read_fmu
 
-    with pytest.raises(FMUError, match="model-exchange-only"):
-        read_fmu(c_fmus["me_only"], "Gyro")
+    md = read_fmu(c_fmus["me_only"], "Gyro")
+    assert md.coSimulation is None and md.modelExchange.modelIdentifier == "MEOnly"
     assert read_fmu(c_fmus["gyro_double"], "Gyro").coSimulation is not None

@@ -21,7 +21,7 @@ from orch_testlib import (
     fmus,  # noqa: F401 (fixture)
     write_ssp,
 )
-from orchestrator import FMUError, ParameterError, SimulationError, SSPError, simulate
+from orchestrator import ParameterError, SimulationError, SSPError, simulate
 from orchestrator.algorithms import newest_sample, step_mean_weights
 from orchestrator.cli import EXIT_CODES
 from orchestrator.multirate import ANNOTATION_TYPE, fixed_step
@@ -250,13 +250,15 @@ def test_fixed_step_fmu_at_an_impossible_step_is_refused(tmp_path, c_fmus, fmus,
     assert exc.value.component == "D"
 
 
-def test_model_exchange_only_fmu_is_refused(tmp_path, c_fmus, fmus):
+def test_model_exchange_only_fmu_runs_as_a_model_exchange_component(tmp_path, c_fmus, fmus):
+    """The ME-only double (x' = (u - x) / tau, u = 1, tau = 0.5) is integrated by the master:
+    y = 1 - exp(-t / tau); the C step kernel leaves it to the Python loop. Also from the CLI."""
     ssp = write_ssp(tmp_path / "s", [("M", "me_only", [], "")], [],
                     fmus={"me_only": c_fmus["me_only"]})
-    with pytest.raises(FMUError, match="model-exchange-only.*co-simulation"):
-        simulate(ssp, stop_time=0.1, step=0.01, progress=False)
+    res = simulate(ssp, stop_time=0.1, step=0.01, progress=False, integrator_tolerance=1e-10)
+    assert res["M.y"] == pytest.approx(1.0 - np.exp(-res.time / 0.5), abs=1e-8)
+    assert res.manifest["settings"]["step_kernel"] == "python (no C entry points: M)"
     p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssp), "--step", "0.01",
-                        "--stop-time", "0.1", "--quiet"], capture_output=True, text=True,
-                       timeout=120)
-    assert p.returncode == EXIT_CODES["FMUError"]
-    assert "model-exchange-only" in p.stderr and "'M'" in p.stderr
+                        "--stop-time", "0.1", "--quiet", "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr

@@ -223,19 +223,21 @@ def test_zip_bomb_and_size_limits(tmp_path):
         safe_extract(ssp, dest, max_members=1)
 
 
-def test_model_exchange_only_fmu_refused(tmp_path, fmus):
+def test_fmu_without_an_interface_refused(tmp_path, fmus):
+    """Neither co-simulation nor Model Exchange: refused by name before loading (a
+    Model Exchange-only FMU is run as a Model Exchange component, tests/orchestrator/
+    test_model_exchange.py)."""
     src = Path(fmus["orchtest_gain"])
     me = tmp_path / "OrchtestGain.fmu"
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(me, "w") as zout:
         for info in zin.infolist():
             data = zin.read(info)
             if info.filename == "modelDescription.xml":
-                data = re.sub(rb"<CoSimulation[^>]*/>",
-                              b'<ModelExchange modelIdentifier="OrchtestGain"/>', data)
+                data = re.sub(rb"<CoSimulation[^>]*/>", b"", data)
             zout.writestr(info, data)
     ssp = write_ssp(tmp_path / "me", [("G", "orchtest_gain", [], "")], [],
                     fmus={"orchtest_gain": me})
-    with pytest.raises(FMUError, match=r"model-exchange-only.*co-simulation") as ei:
+    with pytest.raises(FMUError, match=r"neither <CoSimulation> nor <ModelExchange>") as ei:
         check_system(ssp)
     assert ei.value.component == "G"
 

@@ -184,9 +184,9 @@ ORCH_CASES = [
     ("fmu-fmi-1", FMU, r"FMI version '1\.0' is not supported",
      lambda c: [c.fmu_system(c.patched_fmu(md_sub(r'fmiVersion="2\.0"', 'fmiVersion="1.0"'))),
                 "--step", "0.1"]),
-    ("fmu-model-exchange-only", FMU, r"FMU is model-exchange-only; this master needs FMI 2\.0 "
-                                     r"co-simulation \[component 'F'\]",
-     lambda c: [c.fmu_system(c.patched_fmu(md_sub(r"<CoSimulation ", "<ModelExchange "))),
+    ("fmu-no-interface", FMU, r"FMU declares neither <CoSimulation> nor <ModelExchange> "
+                              r"\[component 'F'\]",
+     lambda c: [c.fmu_system(c.patched_fmu(md_sub(r"<CoSimulation[^>]*/>", ""))),
                 "--step", "0.1"]),
     ("fmu-no-binary-for-platform", FMU,
      r"no binary for this platform: binaries/linux64/reltest_fault\.so is missing \(binaries "
