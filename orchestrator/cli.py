@@ -88,6 +88,11 @@ def add_run_arguments(parser, ssp_required=True):
                         default=[], metavar="C=SECONDS",
                         help="communication step of component C, a whole multiple of --step "
                              "(multi-rate; repeatable)")
+    parser.add_argument("--integrator-tolerance", dest="integrator_tolerance", action="append",
+                        default=None, metavar="[C=]RTOL",
+                        help="relative tolerance of the integrator of the Model Exchange "
+                             "components (all, or component C; repeatable; default: the SSD's "
+                             "annotation, the FMU's DefaultExperiment tolerance, else 1e-6)")
     add_adaptive_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="run folder to write")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
@@ -160,6 +165,7 @@ def run_from_args(args, default_ssp=None):
                        out_dir=args.out, progress=False if args.quiet else None,
                        inputs=inputs or None,
                        component_steps=getattr(args, "component_steps", None) or None,
+                       integrator_tolerance=getattr(args, "integrator_tolerance", None),
                        **adaptive_kwargs(args))
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - one line, not a trace
         return report(exc)

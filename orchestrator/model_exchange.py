@@ -46,10 +46,10 @@ from fmpy.fmi3 import FMU3Model, fmi3LogMessageCallback
 from . import fmu_instance as fi
 from .archive import safe_extract
 from .component import FMI2_ME, FMI3_ME, Capabilities
-from .errors import FMUError, OrchestratorError, ParameterError
+from .errors import FMUError, OrchestratorError
 from .me_integrator import CVodeIntegrator, IntegratorError
+from .me_settings import DEFAULT_TOLERANCE
 
-DEFAULT_TOLERANCE = 1e-6     # relative tolerance of the integrator (absolute: times nominal)
 MAX_EVENT_ITERATIONS = 1000  # event iterations at one event instant before giving up
 MAX_EVENTS_PER_STEP = 10000  # events within one communication step (chattering guard)
 
@@ -551,48 +551,6 @@ class ModelExchangeInstance(fi.FMUInstance):
     def set_string(self, vrs, values):
         self._values("fmi2SetString", self.c_set_string, fmi2String, vrs,
                      [str(v).encode("utf-8") for v in values])
-
-
-def resolve_integrator_tolerance(system, value):
-    """``simulate(integrator_tolerance=...)`` / ``--integrator-tolerance`` checked: None, a
-    float for every Model Exchange component, or ``{component: float}`` from a mapping or
-    ``['C=RTOL', ...]``; each in (0, 1), each name a Model Exchange component."""
-    if value is None:
-        return None
-    me = {c.name for c in system.components if c.model_description.coSimulation is None}
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return _rtol(value, "integrator tolerance")
-    if isinstance(value, str):
-        value = [value]
-    items = value.items() if isinstance(value, dict) else [_pair(v) for v in value]
-    out = {}
-    for name, tol in items:
-        if name is None:            # a bare number in the list: every ME component
-            out.update(dict.fromkeys(me, _rtol(tol, "integrator tolerance")))
-            continue
-        if name not in me:
-            known = {c.name for c in system.components}
-            why = "is not a Model Exchange component" if name in known else "is not a component"
-            raise ParameterError(f"integrator tolerance for '{name}': '{name}' {why} "
-                                 f"(Model Exchange components: {', '.join(sorted(me)) or 'none'})",
-                                 component=name)
-        out[name] = _rtol(tol, f"integrator tolerance for '{name}'")
-    return out
-
-
-def _pair(item):
-    name, eq, tol = str(item).partition("=")
-    return (name.strip(), tol) if eq else (None, name)
-
-
-def _rtol(value, what):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{what}: {value!r} is not a number") from None
-    if not (0 < v < 1):
-        raise ParameterError(f"{what}: {v:g} must be in (0, 1)")
-    return v
 
 
 def _token(md_path, fmi3):

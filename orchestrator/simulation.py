@@ -17,7 +17,8 @@ from .errors import OrchestratorError, OutputError, SimulationError, SimulationI
 from .fmu_instance import FMUInstance
 from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
-from .model_exchange import ModelExchangeInstance, resolve_integrator_tolerance
+from .me_settings import resolve_integrator_tolerance
+from .model_exchange import ModelExchangeInstance
 from .multirate import resolve_steps
 from .observers import (
     Recorder,

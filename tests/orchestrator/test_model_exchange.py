@@ -6,7 +6,10 @@ the stair's event times, the ball's first impact, the feedthrough's held inputs)
 monolithic solution of the mixed system (a co-simulation mass and an ME lag) against which the
 co-simulation error falls with the step and with the error-controlled master's tolerance.
 """
+import json
 import math
+import subprocess
+import sys
 import zipfile
 
 import numpy as np
@@ -19,7 +22,7 @@ from c_fmus.me.models import MODELS
 from mass_lib import build_mass_fmus
 from orch_testlib import connector, write_ssp
 from orchestrator import simulate
-from orchestrator.errors import FMUError, ParameterError
+from orchestrator.errors import FMUError, ParameterError, SSPError
 from orchestrator.model_exchange import ModelExchangeInstance
 from orchestrator.system import read_fmu
 
@@ -271,3 +274,26 @@ def test_fmi3_me_variable_of_an_unsupported_type_is_refused_by_name(tmp_path, me
     with pytest.raises(FMUError, match=r"variable 'u' of FMI 3\.0 type Float32 is not "
                                        r"supported in a Model Exchange component"):
         read_fmu(bad, "M")
+
+
+def test_integrator_tolerance_from_the_ssd_annotation_and_the_cli(tmp_path, me_fmus):
+    """SSD annotation < CLI/simulate option; a bad annotation names the component."""
+    ann = ('<ssd:Annotations><ssc:Annotation type="org.orchestrator.integrator">'
+           '<Integrator relativeTolerance="{}"/></ssc:Annotation></ssd:Annotations>')
+    fmu = me_fmus[("MEStiffLinear", "3.0")]
+    ssp = one(tmp_path / "a", fmu, bind=ann.format("1e-7"))
+    res = simulate(ssp, stop_time=0.1, step=0.05, progress=False)
+    assert res.manifest["model_exchange"]["M"]["relative_tolerance"] == 1e-7
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssp), "--step", "0.05",
+                        "--stop-time", "0.1", "--quiet", "--out", str(out),
+                        "--integrator-tolerance", "M=3e-9"], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["model_exchange"]["M"]["relative_tolerance"] == 3e-9
+    bad = one(tmp_path / "b", fmu, bind=ann.format("2"))
+    with pytest.raises(SSPError, match=r"relativeTolerance=\"RTOL\"/> with RTOL in \(0, 1\), got "
+                                       r"'2' \(in Component 'M', Annotation 'org\.orchestrator"
+                                       r"\.integrator'\)"):
+        simulate(bad, stop_time=0.1, step=0.05, progress=False)
