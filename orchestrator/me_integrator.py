@@ -113,6 +113,11 @@ class CVodeIntegrator:
         if math.isfinite(max_step):
             self._check(cv.CVodeSetMaxStep(self.mem, float(max_step)), "CVodeSetMaxStep")
         self._check(cv.CVodeSetMaxNumSteps(self.mem, int(max_steps)), "CVodeSetMaxNumSteps")
+        # our handler alone: SUNDIALS' default one prints to stderr, and the master reports a
+        # failure in one line (the message is in the FMUError)
+        from fmpy.sundials.libraries import sundials_core as core
+        core.SUNContext_ClearErrHandlers.argtypes = [c_void_p]
+        self._check(core.SUNContext_ClearErrHandlers(self.ctx), "SUNContext_ClearErrHandlers")
         self._check(s.SUNContext_PushErrHandler(self.ctx, self._eh, None),
                     "SUNContext_PushErrHandler")
         self._roots_found = np.zeros(max(nz, 1), dtype=np.int32)

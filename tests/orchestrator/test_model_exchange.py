@@ -297,3 +297,16 @@ def test_integrator_tolerance_from_the_ssd_annotation_and_the_cli(tmp_path, me_f
                                        r"'2' \(in Component 'M', Annotation 'org\.orchestrator"
                                        r"\.integrator'\)"):
         simulate(bad, stop_time=0.1, step=0.05, progress=False)
+
+
+def test_failing_integrator_names_component_interval_and_reason(tmp_path, me_fmus, capfd):
+    """T = 1e-300 s makes the slow mode infinitely stiff: CVode gives up at t = 0. One error
+    with CVode's reason, the results up to the failure kept, nothing printed by SUNDIALS."""
+    ssp = one(tmp_path, me_fmus[("MEStiffLinear", "2.0")], bind=params({"T": 1e-300}))
+    capfd.readouterr()
+    with pytest.raises(FMUError, match=r"component 'M': the integrator \(CVode, relative "
+                                       r"tolerance 1e-06\) failed between t=0 and t=0\.1: "
+                                       r"cvHandleFailure: .*corrector convergence") as exc:
+        simulate(ssp, stop_time=1.0, step=0.1, progress=False)
+    assert exc.value.component == "M" and list(exc.value.result.time) == [0.0]
+    assert "cvHandleFailure" not in capfd.readouterr().err
