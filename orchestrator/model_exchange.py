@@ -52,6 +52,7 @@ from .me_settings import DEFAULT_TOLERANCE
 
 MAX_EVENT_ITERATIONS = 1000  # event iterations at one event instant before giving up
 MAX_EVENTS_PER_STEP = 10000  # events within one communication step (chattering guard)
+_STATUS = {"warning": 1, "discard": 2, "error": 3, "fatal": 4}
 
 # the names of the FMI 2.0 calls the master reports in messages, for an FMI 3.0 component
 _FMI3_NAMES = {"fmi2GetReal": "fmi3GetFloat64", "fmi2SetReal": "fmi3SetFloat64",
@@ -145,6 +146,7 @@ class ModelExchangeInstance(fi.FMUInstance):
         self._h_last = 0.0
         self._start = self._stop = None
         self._steps = 0
+        self._saved = {}                  # handles of the states saved via c_get_state
 
     @staticmethod
     def _tolerance(tolerance, md):
@@ -514,6 +516,39 @@ class ModelExchangeInstance(fi.FMUInstance):
     def free_state(self, s):
         if s is not None and s.fmu:
             self.fmu._functions[self._name("fmi2FreeFMUstate")](self.component, byref(s.fmu))
+
+    # the same as raw entry points with the fmi2GetFMUstate/SetFMUstate/FreeFMUstate
+    # signatures (component, byref(fmi2FMUstate) / fmi2FMUstate): the pointer holds a handle
+    # of the saved state, for callers that save states that way
+    def c_get_state(self, component, pstate):
+        try:
+            s = self.get_state(self.time)
+        except FMUError as exc:
+            return _STATUS.get(exc.status, 3)
+        key = next(fi._KEYS)
+        self._saved[key] = s
+        pstate._obj.value = key
+        return 0
+
+    def c_set_state(self, component, state):
+        s = self._saved.get(getattr(state, "value", state))
+        if s is None:
+            return 3
+        try:
+            self.set_state(s, self.time)
+        except FMUError as exc:
+            return _STATUS.get(exc.status, 3)
+        return 0
+
+    def c_free_state(self, component, pstate):
+        s = self._saved.pop(pstate._obj.value, None)
+        pstate._obj.value = None
+        self.free_state(s)
+        return 0
+
+    def requested_termination(self):
+        """The time at which the FMU asked to end the simulation, or None."""
+        return self.last_successful_time if self.terminate_requested else None
 
     # ------------------------------------------------------------------ values
 

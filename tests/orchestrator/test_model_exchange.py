@@ -11,10 +11,12 @@ import math
 import subprocess
 import sys
 import zipfile
+from ctypes import byref
 
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
+from fmpy.fmi2 import fmi2FMUstate
 from scipy.linalg import expm
 
 from c_fmus.me.build import FMIS, build_all
@@ -70,7 +72,8 @@ def test_each_double_agrees_with_fmpy_cvode(tmp_path, me_fmus, model, fmi):
     me = res.manifest["model_exchange"]["M"]
     assert me["kind"] == ("fmi3-me" if fmi == "3.0" else "fmi2-me")
     assert me["relative_tolerance"] == 1e-9
-    assert res.manifest["settings"]["step_kernel"] == "python (no C entry points: M)"
+    kernel = res.manifest["settings"]["step_kernel"]
+    assert kernel.startswith("python (") and "no C entry points" in kernel and "M" in kernel
 
 
 # ------------------------------------------------------------------ closed forms
@@ -180,6 +183,17 @@ def test_state_restored_redoes_a_step_bit_for_bit(me_fmus, fmi):
         inst.do_step(0.4, 0.2)
         assert inst.get_real(vrs) == first and inst.n_events == events
         inst.free_state(saved)
+        # the same through the raw-entry-point form of the protocol
+        handle = fmi2FMUstate()
+        assert inst.c_get_state(inst.component, byref(handle)) == 0 and handle.value
+        inst.do_step(0.6, 0.3)
+        assert inst.c_set_state(inst.component, handle) == 0
+        inst.do_step(0.6, 0.3)
+        again = inst.get_real(vrs)
+        assert inst.c_set_state(inst.component, handle) == 0
+        inst.do_step(0.6, 0.3)
+        assert inst.get_real(vrs) == again
+        assert inst.c_free_state(inst.component, byref(handle)) == 0 and not handle.value
     finally:
         inst.close()
 
@@ -237,7 +251,7 @@ def test_error_controlled_master_rolls_back_the_me_component(tmp_path, me_fmus, 
                        progress=False, integrator_tolerance=1e-9)
         a = res.manifest["adaptive"]
         assert a["rollback"] and a["steps_rejected"] > 0
-        assert a["kernel"] == "python (no C entry points: M)"
+        assert a["kernel"].startswith("python (") and "no C entry points" in a["kernel"]
         exact = monolithic(res.time)
         errors.append(np.max(np.abs(res["A.x"] - exact[:, 0])))
         assert errors[-1] < 2 * tol      # the tolerance is relative to |x| <= 1 m

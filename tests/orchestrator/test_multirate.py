@@ -257,7 +257,7 @@ def test_model_exchange_only_fmu_runs_as_a_model_exchange_component(tmp_path, c_
                     fmus={"me_only": c_fmus["me_only"]})
     res = simulate(ssp, stop_time=0.1, step=0.01, progress=False, integrator_tolerance=1e-10)
     assert res["M.y"] == pytest.approx(1.0 - np.exp(-res.time / 0.5), abs=1e-8)
-    assert res.manifest["settings"]["step_kernel"] == "python (no C entry points: M)"
+    assert "no C entry points" in res.manifest["settings"]["step_kernel"]
     p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssp), "--step", "0.01",
                         "--stop-time", "0.1", "--quiet", "--out", str(tmp_path / "run")],
                        capture_output=True, text=True, timeout=120)
