@@ -231,9 +231,8 @@ def model_exchange_only(root):
 def check_model_exchange(md, md_name, name):
     """Check a Model Exchange FMU's model description, and give the variables of an FMI 3.0
     one the FMI 2.0 type names of the master (``Float64`` -> ``Real``, ``Int32`` ->
-    ``Integer``). Refuses, naming the variable, an
-    exchanged variable (input, output, parameter) of another FMI 3.0 type or with
-    dimensions."""
+    ``Integer``). Refuses, naming the variable, an exchanged variable (input, output,
+    parameter) of another FMI 3.0 type or with dimensions."""
     if md.fmiVersion != "3.0":
         return
     for v in md.modelVariables:
