@@ -95,6 +95,11 @@ def add_run_arguments(parser, ssp_required=True):
                              "run with a clear error, results kept (repeatable; 'all')")
     parser.add_argument("--call-timeout", type=float, default=None, metavar="S",
                         help="kill an isolated component whose FMI call takes over S seconds")
+    parser.add_argument("--integrator-tolerance", dest="integrator_tolerance", action="append",
+                        default=None, metavar="[C=]RTOL",
+                        help="relative tolerance of the integrator of the Model Exchange "
+                             "components (all, or component C; repeatable; default: the SSD's "
+                             "annotation, the FMU's DefaultExperiment tolerance, else 1e-6)")
     add_adaptive_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="run folder to write")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
@@ -170,6 +175,7 @@ def run_from_args(args, default_ssp=None):
                        component_steps=getattr(args, "component_steps", None) or None,
                        isolate=getattr(args, "isolate", None) or None,
                        call_timeout=getattr(args, "call_timeout", None),
+                       integrator_tolerance=getattr(args, "integrator_tolerance", None),
                        **adaptive_kwargs(args))
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - one line, not a trace
         return report(exc)

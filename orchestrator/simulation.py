@@ -26,6 +26,8 @@ from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
 from .isolation import IsolatedInstance
 from .isolation import resolve as resolve_isolation
+from .me_settings import resolve_integrator_tolerance
+from .model_exchange import ModelExchangeInstance
 from .multirate import resolve_steps
 from .observers import (
     Recorder,
@@ -107,6 +109,7 @@ class RunSettings:
     rollback: bool = False       # back, and its stop time
     end_time: float = None
     isolate: dict = None         # {component: call timeout or None}: run in a child process
+    integrator_tolerance: object = None   # Model Exchange components: float or {name: float}
 
     @property
     def stop_time(self):
@@ -146,7 +149,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
              raise_on_failure=True, component_steps=None, cache=None, tolerance=None,
              min_step=None, max_step=None, coupling="explicit", coupling_tolerance=1e-6,
              max_iterations=50, acceleration="anderson", power_bonds=None,
-             trace_coupling=False, isolate=None, call_timeout=None):
+             trace_coupling=False, isolate=None, call_timeout=None,
+             integrator_tolerance=None):
     """Run a co-simulation of the system in an SSP.
 
     Parameters
@@ -208,6 +212,10 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         ``ComponentCrashError`` naming component, call, time and signal, results kept.
     call_timeout : float, optional
         Seconds an isolated component's FMI call may take before its process is killed.
+    integrator_tolerance : float, mapping 'Component' -> float or list of 'Component=RTOL'
+        Relative tolerance of the integrator of the Model Exchange components (all of them,
+        or by name); default: each FMU's DefaultExperiment tolerance, else 1e-6
+        (:mod:`orchestrator.model_exchange`).
 
     Returns
     -------
@@ -229,6 +237,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         if extrapolation is None:
             controlled = adaptive is not None and adaptive.tolerance is not None
             extrapolation = DEFAULT_EXTRAPOLATION if controlled else 0
+        integrator_tolerance = resolve_integrator_tolerance(system, integrator_tolerance)
         if adaptive is not None and trace_coupling:
             adaptive = dataclasses.replace(adaptive, trace=True)
         if adaptive is not None:
@@ -239,7 +248,9 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
                                           init_max_iterations=init_max_iterations,
                                           progress=progress, cache=cache,
                                           raise_on_failure=raise_on_failure,
-                                          isolate=isolated), wall0=wall0)
+                                          isolate=isolated,
+                                          integrator_tolerance=integrator_tolerance),
+                                      wall0=wall0)
         if step is None:
             raise SimulationError("no macro step given")
         n_steps = _steps(float(t0), float(t1), float(step))
@@ -256,7 +267,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
             extrapolation=extrapolation, step_multiples=tuple(multiples),
             init_tolerance=init_tolerance, init_max_iterations=init_max_iterations,
             out_dir=out_dir, progress=progress, raise_on_failure=raise_on_failure, cache=cache,
-            isolate=isolated)
+            isolate=isolated, integrator_tolerance=integrator_tolerance)
         return _run(system, pkg, manifest, recorded, sources, settings, wall0)
 
 
@@ -376,13 +387,7 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
         isolate = settings.isolate or {}
         manifest["settings"]["isolated"] = isolate
         for c in system.components:
-            if c.name in isolate:
-                instances.append(IsolatedInstance(c.name, c.fmu_path, c.model_description,
-                                                  cache=settings.cache, sha256=c.sha256,
-                                                  call_timeout=isolate[c.name]))
-            else:
-                instances.append(FMUInstance(c.name, c.fmu_path, c.model_description,
-                                             cache=settings.cache, sha256=c.sha256))
+            instances.append(new_instance(c, settings))
             stop.check(t0)
         for inst in instances:
             inst.instantiate()
@@ -441,6 +446,9 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
         if bar is not None:
             bar.close()
         logs = {inst.name: list(inst.log_lines) for inst in instances}
+        me = {inst.name: inst.report() for inst in instances if hasattr(inst, "report")}
+        if me:
+            manifest["model_exchange"] = me
         for inst in instances:
             try:
                 inst.close(terminate=error is None or inst.failed_status is None)
@@ -493,6 +501,26 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             error.result = result
             raise error
     return result
+
+
+def new_instance(component, settings):
+    """The instance of a checked component: an FMI 2.0 co-simulation FMU (in a child process
+    if ``settings.isolate`` names it: :mod:`orchestrator.isolation`), or a Model Exchange FMU
+    (FMI 2.0 or 3.0, no co-simulation interface) that the master integrates
+    (:mod:`orchestrator.model_exchange`, with ``settings.integrator_tolerance``)."""
+    c = component
+    isolate = settings.isolate or {}
+    if c.name in isolate:
+        return IsolatedInstance(c.name, c.fmu_path, c.model_description, cache=settings.cache,
+                                sha256=c.sha256, call_timeout=isolate[c.name])
+    if c.model_description.coSimulation is None:
+        tol = settings.integrator_tolerance
+        if isinstance(tol, dict):
+            tol = tol.get(c.name)
+        return ModelExchangeInstance(c.name, c.fmu_path, c.model_description,
+                                     cache=settings.cache, sha256=c.sha256, tolerance=tol)
+    return FMUInstance(c.name, c.fmu_path, c.model_description, cache=settings.cache,
+                       sha256=c.sha256)
 
 
 def _stepper(master, rec, t0, h, manifest):
