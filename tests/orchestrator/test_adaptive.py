@@ -183,8 +183,38 @@ def test_power_bond_from_ssd_annotation(mass_fmus, tmp_path):
 
 def test_defaults_argued():
     a = check_settings(1e-3, None, None, None, 0.0, 30.0)
-    assert a.max_step == pytest.approx(0.3) and a.min_step == pytest.approx(3e-5)
+    # a hundredth of the run, a floor of essentially zero (nine decades), first step max/100
+    assert a.max_step == pytest.approx(0.3) and a.min_step == pytest.approx(3e-10)
     assert a.initial_step == pytest.approx(3e-3)
+    # the system's own max step (the SSD's errorControl annotation) replaces the hundredth
+    a = check_settings(1e-3, None, None, None, 0.0, 30.0, default_max_step=0.01)
+    assert a.max_step == 0.01 and a.min_step == pytest.approx(1e-11)
+    # an explicit min step keeps the old first step rule and is a hard floor
+    a = check_settings(1e-3, 1e-4, None, None, 0.0, 30.0)
+    assert a.min_step == 1e-4 and a.initial_step == pytest.approx(1e-2)
+
+
+def test_error_control_annotation(tmp_path):
+    from orchestrator.adaptive import ssd_error_control
+    from orchestrator.errors import SSPError
+    from orchestrator.ssd import read_ssd
+
+    def ssd(inner):
+        p = tmp_path / "SystemStructure.ssd"
+        p.write_text(
+            '<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescription '
+            'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+            'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" name="s" '
+            'version="1.0"><ssd:System name="s"/><ssd:DefaultExperiment stopTime="1.0">'
+            '<ssd:Annotations><ssc:Annotation type="org.orchestrator.errorControl">'
+            f'{inner}</ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment>'
+            '</ssd:SystemStructureDescription>')
+        return read_ssd(p)
+    assert ssd('<ErrorControl maxStep="0.02"/>') is not None
+    assert ssd_error_control(ssd('<ErrorControl maxStep="0.02"/>')) == {"max_step": 0.02}
+    for bad in ('<ErrorControl maxStep="-1"/>', '<ErrorControl/>', '<Other maxStep="1"/>'):
+        with pytest.raises(SSPError, match="ErrorControl maxStep"):
+            ssd_error_control(ssd(bad))
 
 
 def _cli(*args):
