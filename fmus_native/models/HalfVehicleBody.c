@@ -1,46 +1,33 @@
-/* HalfVehicleBody.c - the pitch-plane half vehicle (issue #15; thesis sec. 5.6, 6.1, Table
- * 6.1), native twin of fmus_src/newt_fmu_half_vehicle_body.py on
- * newt_physics/half_vehicle.py (geometry, state_space, eigenmodes, Discretisation, outputs).
+/* HalfVehicleBody.c - the pitch-plane half vehicle (thesis sec. 5.6, 6.1, Table 6.1), native
+ * twin of fmus_src/newt_fmu_half_vehicle_body.py on newt_physics/half_vehicle.py (geometry,
+ * state_space, eigenmodes, Discretisation, outputs).
  *
  * State x = [y_s, theta, y_uf, y_ur, z_s, omega, z_uf, z_ur], inputs u = [y_gf, y_gr, a, F_D,
  * F_r, F_link_f, Fair_f, Fair_r] (the last two: an airborne tyre's constant force N_t0).
  * Exact zero-order hold: (Ad, Bd) from one matrix exponential of [[A, B], [0, 0]] h (16 x 16,
  * newt_expm = scipy's expm), cached per step size and contact mode; a step within 1e-9
- * (relative) of the last one uses the last one's matrices. With tyre_lift_off the step is split
- * into sub-steps of at most 1 ms and both gaps are sampled at 8 points of each (one cached
- * 24-row product: the sub-step's matrices and the gap rows); a sub-step where one goes more
- * than GAP_TOL beyond its boundary is re-done on the exact flow, sampling at 8 points and
- * locating the earliest switch by brentq at that tolerance (at most 16 switches per sub-step,
- * the step's work bounded), exactly as the Python twin.
+ * (relative) of the last one uses the last one's matrices. With tyre_lift_off both tyres'
+ * contact changes are located by lib/newt_lift_off (the model gives its tyres, its modes'
+ * flows and its cached sub-step product), exactly as the Python twin.
  */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 %g ("1e-05"), not msvcrt's ("1e-005") */
 #endif
-#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "newt_model.h"
-#include "newt_brentq.h"
 #include "newt_checks.h"
 #include "newt_eig.h"
 #include "newt_expm.h"
+#include "newt_lift_off.h"
 
 #define PI 3.141592653589793 /* math.pi */
 #define NX 8                 /* states */
 #define NU 8                 /* inputs, with the airborne tyres' forces */
 #define DETECT_DT 1e-3       /* Discretisation(detect_dt=1e-3) */
-#define MAX_SWITCHES 16      /* Discretisation._resolve(max_switches=16) */
-/* Discretisation's bounds of one lift-off step's work (MAX_SUBSTEPS, MAX_RESOLVES, and
- * MAX_SWITCHES, here MAX_STEP_SWITCHES), QuarterCar's */
-#define MAX_SUBSTEPS 100000
-#define MAX_RESOLVES 1000
-#define MAX_STEP_SWITCHES 64
-#define GAP_TOL 1e-13        /* m, Discretisation.GAP_TOL */
-#define SAMPLES 8            /* Discretisation.SAMPLES */
-#define NG (2 * SAMPLES)     /* gap rows of a sub-step's stack */
-#define N_SLOTS 8 /* cached (h, mode) matrix pairs */
+#define N_SLOTS 8            /* cached (h, mode) matrix pairs */
 
 typedef struct {
     double x[NX];
@@ -53,16 +40,16 @@ typedef struct {
     double h;
     int mode, used;          /* mode: bit 0 front airborne, bit 1 rear airborne */
     double ad[NX * NX], bd[NX * NU];
-    int stacked;             /* gx, gu, lim: Discretisation._stack's rows 8.. of (h, mode) */
-    double gx[NG * NX], gu[NG * NU], lim[NG];
+    int stacked;             /* g holds the gap rows of (h, mode) */
+    double g[NEWT_LIFT_OFF_ROWS(2, NX, NU)];
 } Slot;
 
 typedef struct {
     /* HalfVehicleParams and Geometry */
     double k_wf, c_wf, k_tf, k_wr, c_wr, k_tr;
     double m_s, l_f, l_r, h_s, N_f0, N_r0, tan_xi_R;
-    double gap0[2]; /* N_t0 / k_t: contact while y_u - y_g < gap0 */
     int lift_off;
+    NewtLiftOff tyres; /* the unilateral tyres: gaps y_u - y_g - N_t0 / k_t */
     double A[4][NX * NX], B[4][NX * NU]; /* state_space per airborne mode */
     Slot slot[N_SLOTS];
     int next;
@@ -203,277 +190,64 @@ static void inputs_for(const Cache *c, const double *in6, int mode, double *u)
     u[7] = (mode & 2) ? c->N_r0 : 0.0;
 }
 
-/* Discretisation._mode: airborne while the gap y_u - y_g - N_t0/k_t > 0 (or = 0, rising) */
-static int mode_of(const Cache *c, const double *x, const double *in6)
+/* Discretisation._mode_inputs */
+static void mode_inputs(const NewtLiftOff *lo, const double *u, int mode, double *v)
 {
-    double gf, gr;
-    if (!c->lift_off)
-        return 0;
-    gf = x[2] - in6[0] - c->gap0[0];
-    gr = x[3] - in6[1] - c->gap0[1];
-    return ((gf > 0.0 || (gf == 0.0 && x[6] > 0.0)) ? 1 : 0) |
-           ((gr > 0.0 || (gr == 0.0 && x[7] > 0.0)) ? 2 : 0);
+    inputs_for((const Cache *)lo->model, u, mode, v);
 }
 
-/* Discretisation._stack: the sub-step's slot with its gap rows (sample k = 1..8, tyre i: row
- * 2 (k - 1) + i, sign_i (y_ui - y_gi), from Ad(h/8)^k, the last from Ad(h)); NULL after
- * newt_error */
-static const Slot *stack_for(NewtInstance *inst, Cache *c, double h, int mode)
+/* the sub-step's cached product (Discretisation._end) and its gap rows */
+static const double *substep(NewtInstance *inst, const NewtLiftOff *lo, double h, int mode,
+                             const double *x, const double *v, double *end)
 {
-    const Slot *hit = matrices(inst, c, h, mode);
-    Slot *s;
-    double a8[NX * NX], b8[NX * NU], P[2 * NX], Q[2 * NU], P2[2 * NX], Q2[2 * NU];
-    int k, r, j, l;
-    if (!hit || hit->stacked)
-        return hit;
-    s = (Slot *)hit;
-    zoh(c, mode, h / SAMPLES, a8, b8);
-    for (r = 0; r < 2; r++) {
-        for (j = 0; j < NX; j++)
-            P[NX * r + j] = (j == 2 + r) ? 1.0 : 0.0; /* np.eye(8)[2:4] */
-        for (j = 0; j < NU; j++)
-            Q[NU * r + j] = 0.0;
+    Slot *s = (Slot *)matrices(inst, (Cache *)lo->model, h, mode);
+    if (!s)
+        return NULL;
+    if (!s->stacked) {
+        newt_lift_off_rows(lo, mode, h, s->g);
+        s->stacked = 1;
     }
-    for (k = 1; k <= SAMPLES; k++) {
-        for (r = 0; r < 2; r++) {
-            if (k < SAMPLES) { /* P, Q = P @ A8, Q + P @ B8 */
-                for (j = 0; j < NX; j++) {
-                    double v = 0.0;
-                    for (l = 0; l < NX; l++)
-                        v += P[NX * r + l] * a8[NX * l + j];
-                    P2[NX * r + j] = v;
-                }
-                for (j = 0; j < NU; j++) {
-                    double v = 0.0;
-                    for (l = 0; l < NX; l++)
-                        v += P[NX * r + l] * b8[NU * l + j];
-                    Q2[NU * r + j] = Q[NU * r + j] + v;
-                }
-            } else { /* Ad[2:4], Bd[2:4] */
-                for (j = 0; j < NX; j++)
-                    P2[NX * r + j] = s->ad[NX * (2 + r) + j];
-                for (j = 0; j < NU; j++)
-                    Q2[NU * r + j] = s->bd[NU * (2 + r) + j];
-            }
-        }
-        for (j = 0; j < 2 * NX; j++)
-            P[j] = P2[j];
-        for (j = 0; j < 2 * NU; j++)
-            Q[j] = Q2[j];
-        for (r = 0; r < 2; r++) {
-            int row = 2 * (k - 1) + r;
-            double sign = (mode >> r & 1) ? -1.0 : 1.0;
-            for (j = 0; j < NX; j++)
-                s->gx[NX * row + j] = sign * P[NX * r + j];
-            for (j = 0; j < NU; j++) /* the gap is y_u - y_g: the road input's column */
-                s->gu[NU * row + j] = sign * (j == r ? Q[NU * r + j] - 1.0 : Q[NU * r + j]);
-            s->lim[row] = sign * c->gap0[r] + GAP_TOL;
-        }
-    }
-    s->stacked = 1;
-    return s;
+    apply(s->ad, s->bd, x, v, end);
+    return s->g;
 }
-
-typedef struct {
-    const Cache *c;
-    const double *x, *in6; /* the state the flow starts from, the held inputs */
-    int mode, tyre;
-} Flow;
 
 /* Discretisation._flow (uncached in Python; a cached pair of the same step and mode is the
  * same float matrices) */
-static void flow(const Flow *f, double tau, double *out)
+static void flow(const NewtLiftOff *lo, double tau, int mode, const double *x, const double *v,
+                 double *out)
 {
-    double ad[NX * NX], bd[NX * NU], u[NU];
-    const double *A = ad, *B = bd;
-    const Slot *hit;
-    int i;
-    if (tau <= 0.0) {
-        for (i = 0; i < NX; i++)
-            out[i] = f->x[i];
+    const Cache *c = (const Cache *)lo->model;
+    double ad[NX * NX], bd[NX * NU];
+    const Slot *hit = lookup(c, tau, mode);
+    if (hit) {
+        apply(hit->ad, hit->bd, x, v, out);
         return;
     }
-    hit = lookup(f->c, tau, f->mode);
-    if (hit) {
-        A = hit->ad;
-        B = hit->bd;
-    } else {
-        zoh(f->c, f->mode, tau, ad, bd);
-    }
-    inputs_for(f->c, f->in6, f->mode, u);
-    apply(A, B, f->x, u, out);
+    zoh(c, mode, tau, ad, bd);
+    apply(ad, bd, x, v, out);
 }
 
-/* Discretisation._violation: tyre i's gap beyond its boundary in the mode, > 0: must switch */
-static double violation(const Flow *f, const double *y, int i)
+static void zoh_of(const NewtLiftOff *lo, int mode, double tau, double *ad, double *bd)
 {
-    double gp = y[2 + i] - f->in6[i] - f->c->gap0[i];
-    return (f->mode >> i & 1) ? -gp : gp;
-}
-
-/* _resolve's f(tau, i) */
-static double violation_tol(double tau, void *data)
-{
-    const Flow *f = (const Flow *)data;
-    double y[NX];
-    flow(f, tau, y);
-    return violation(f, y, f->tyre) - GAP_TOL;
-}
-
-/* Discretisation._resolve: x over h from the mode *mode, every switch located inside; the
- * number of switches, or -1 after newt_error */
-static int resolve(NewtInstance *inst, Cache *c, double *x, const double *in6, double h,
-                   int *mode)
-{
-    double t = 0.0, cur[NX], end[NX], u[NU];
-    int k, i;
-    Flow f;
-    for (i = 0; i < NX; i++)
-        cur[i] = x[i];
-    f.c = c;
-    f.x = cur;
-    f.in6 = in6;
-    for (k = 0; k < MAX_SWITCHES; k++) {
-        double rem = h - t, step = rem / SAMPLES, prev = 0.0, lo = 0.0, hi = 0.0, tau = 0.0;
-        double v_lo[2], v[2], y[NX];
-        int j, hit = 0, tyre = -1;
-        f.mode = *mode;
-        if (rem == h) {
-            const Slot *s = matrices(inst, c, rem, *mode);
-            if (!s)
-                return -1;
-            inputs_for(c, in6, *mode, u);
-            apply(s->ad, s->bd, cur, u, end);
-        } else {
-            flow(&f, rem, end);
-        }
-        v_lo[0] = violation(&f, cur, 0);
-        v_lo[1] = violation(&f, cur, 1);
-        /* the samples np.linspace(0, rem, 9)[1:] */
-        for (j = 1; j <= SAMPLES; j++) {
-            double at = j == SAMPLES ? rem
-                                     : (step == 0.0 ? (j / (double)SAMPLES) * rem : j * step) + 0.0;
-            const double *p = end;
-            if (j < SAMPLES) {
-                flow(&f, at, y);
-                p = y;
-            }
-            v[0] = violation(&f, p, 0);
-            v[1] = violation(&f, p, 1);
-            if ((v[0] > v[1] ? v[0] : v[1]) > GAP_TOL) { /* Python's max(v): NaN-free here */
-                lo = prev;
-                hi = at;
-                hit = 1;
-                break;
-            }
-            prev = at;
-            v_lo[0] = v[0];
-            v_lo[1] = v[1];
-        }
-        if (!hit) {
-            for (i = 0; i < NX; i++)
-                x[i] = end[i];
-            return k;
-        }
-        for (f.tyre = 0; f.tyre < 2; f.tyre++) {
-            double root;
-            if (!(v[f.tyre] > GAP_TOL))
-                continue;
-            if (v_lo[f.tyre] - GAP_TOL > 0.0) {
-                root = lo; /* only at lo = 0 right after a switch: immediate */
-            } else {
-                int status;
-                double at;
-                char buf[32];
-                root = newt_brentq(violation_tol, &f, lo, hi, 1e-15, 4 * DBL_EPSILON, 100,
-                                   &status, &at);
-                if (status == NEWT_BRENTQ_NAN) {
-                    newt_error(inst, "The function value at x=%s is NaN; solver cannot "
-                               "continue.", newt_repr(at, buf));
-                    return -1;
-                }
-                if (status == NEWT_BRENTQ_SIGNERR) {
-                    newt_error(inst, "f(a) and f(b) must have different signs");
-                    return -1;
-                }
-                if (status == NEWT_BRENTQ_CONVERR) {
-                    newt_error(inst, "Failed to converge after 100 iterations.");
-                    return -1;
-                }
-            }
-            if (tyre < 0 || root < tau) { /* min over (tau, i): the front tyre on a tie */
-                tau = root;
-                tyre = f.tyre;
-            }
-        }
-        flow(&f, tau, end);
-        for (i = 0; i < NX; i++)
-            cur[i] = end[i];
-        t += tau;
-        *mode ^= 1 << tyre;
-        if (t >= h) {
-            for (i = 0; i < NX; i++)
-                x[i] = cur[i];
-            return k + 1;
-        }
-    }
-    newt_error(inst, "parameter 'tyre_lift_off' = True is invalid: more than %d contact "
-               "switches within %g s: chattering contact (reduce detect_dt)", MAX_SWITCHES, h);
-    return -1;
-}
-
-/* Discretisation._step_lift_off over n sub-steps of h; 0, or -1 after newt_error */
-static int step_lift_off(NewtInstance *inst, Cache *c, double *x, const double *in6, double dt,
-                         double n, double h)
-{
-    int mode = mode_of(c, x, in6), resolves = 0, switches = 0, i;
-    double k;
-    for (k = 0.0; k < n; k += 1.0) {
-        const Slot *s = stack_for(inst, c, h, mode);
-        double u[NU], next[NX];
-        int hit = 0, m;
-        if (!s)
-            return -1;
-        inputs_for(c, in6, mode, u);
-        for (i = 0; i < NG && !hit; i++) /* (r[8:] > lim).any() */
-            hit = dot8(s->gx + NX * i, x) + dot8(s->gu + NU * i, u) > s->lim[i];
-        if (!hit) {
-            apply(s->ad, s->bd, x, u, next);
-            for (i = 0; i < NX; i++)
-                x[i] = next[i];
-            continue;
-        }
-        if (++resolves > MAX_RESOLVES)
-            return newt_too_many_resolves(inst, MAX_RESOLVES, dt);
-        m = resolve(inst, c, x, in6, h, &mode);
-        if (m < 0)
-            return -1;
-        switches += m;
-        if (switches > MAX_STEP_SWITCHES)
-            return newt_too_many_switches(inst, MAX_STEP_SWITCHES, dt);
-    }
-    return 0;
+    zoh((const Cache *)lo->model, mode, tau, ad, bd);
 }
 
 /* Discretisation.step */
 static int step(NewtInstance *inst, Cache *c, double *x, const double *in6, double dt)
 {
-    double n;
-    if (!c->lift_off) {
-        double u[NU], next[NX];
-        const Slot *s = matrices(inst, c, dt, 0);
-        int i;
-        if (!s)
-            return -1;
-        inputs_for(c, in6, 0, u);
-        apply(s->ad, s->bd, x, u, next);
-        for (i = 0; i < NX; i++)
-            x[i] = next[i];
-        return 0;
-    }
-    if (newt_lift_off_substeps(inst, dt, DETECT_DT, MAX_SUBSTEPS, &n))
+    double u[NU], next[NX];
+    const Slot *s;
+    int i;
+    if (c->lift_off)
+        return newt_lift_off_step(inst, &c->tyres, x, in6, dt);
+    s = matrices(inst, c, dt, 0);
+    if (!s)
         return -1;
-    return step_lift_off(inst, c, x, in6, dt, n, dt / n);
+    inputs_for(c, in6, 0, u);
+    apply(s->ad, s->bd, x, u, next);
+    for (i = 0; i < NX; i++)
+        x[i] = next[i];
+    return 0;
 }
 
 /* ---- eigenmodes ---------------------------------------------------------------------------- */
@@ -622,8 +396,24 @@ int model_build(NewtInstance *inst)
     c->c_wr = r[VR_c_wr];
     c->k_tr = r[VR_k_tr];
     c->lift_off = inst->i[VR_tyre_lift_off] != 0;
-    c->gap0[0] = c->N_f0 / c->k_tf;
-    c->gap0[1] = c->N_r0 / c->k_tr;
+    /* tyre i airborne while y_u - y_g > N_t0 / k_t: states y_uf, y_ur (2, 3), their speeds
+     * (6, 7), inputs y_gf, y_gr (0, 1) */
+    c->tyres.nx = NX;
+    c->tyres.nv = NU;
+    c->tyres.nc = 2;
+    for (k = 0; k < 2; k++) {
+        c->tyres.contact[k].pos = 2 + k;
+        c->tyres.contact[k].vel = 6 + k;
+        c->tyres.contact[k].road = k;
+    }
+    c->tyres.contact[0].gap0 = c->N_f0 / c->k_tf;
+    c->tyres.contact[1].gap0 = c->N_r0 / c->k_tr;
+    c->tyres.detect_dt = DETECT_DT;
+    c->tyres.model = c;
+    c->tyres.mode_inputs = mode_inputs;
+    c->tyres.substep = substep;
+    c->tyres.flow = flow;
+    c->tyres.zoh = zoh_of;
     for (k = 0; k < 4; k++)
         state_space(c, r, k, c->A[k], c->B[k]);
     for (k = 0; k < N_SLOTS; k++)

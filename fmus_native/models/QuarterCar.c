@@ -4,36 +4,23 @@
  * Exact zero-order hold: x(t+h) = e^(A h) x + int_0^h e^(A s) ds B u, both blocks from one
  * matrix exponential of [[A, B], [0, 0]] h (newt_expm = scipy's expm), cached per step size;
  * a step size within 1e-9 (relative) of the last one uses the last one's matrices. With
- * tyre_lift_off the step is split into sub-steps of at most 1 ms whose gap is looked at in 8
- * points (the end state, and 7 interior samples by one cached product: the stack's gap rows);
- * a contact change inside one is located by sampling the exact flow at 8 points and brentq on
- * the gap (tolerance 1e-13 m, at most 16 switches per sub-step), exactly as the Python twin
- * does it.
+ * tyre_lift_off the contact changes are located by lib/newt_lift_off (the model gives its
+ * tyre, its airborne mode's flow and its cached sub-step product), exactly as the Python twin.
  */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 %g ("1e-05"), not msvcrt's ("1e-005") */
 #endif
-#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "newt_model.h"
-#include "newt_brentq.h"
 #include "newt_checks.h"
 #include "newt_expm.h"
+#include "newt_lift_off.h"
 
 #define PI 3.141592653589793 /* math.pi */
 #define DETECT_DT 1e-3       /* Discretisation(detect_dt=1e-3) */
-#define MAX_SWITCHES 16      /* Discretisation._resolve(max_switches=16) */
-/* Discretisation's bounds of one lift-off step's work (MAX_SUBSTEPS, MAX_RESOLVES, and
- * MAX_SWITCHES, here MAX_STEP_SWITCHES) */
-#define MAX_SUBSTEPS 100000
-#define MAX_RESOLVES 1000
-#define MAX_STEP_SWITCHES 64
-#define GAP_TOL 1e-13        /* m, Discretisation.GAP_TOL */
-#define SAMPLES 8            /* Discretisation.SAMPLES */
-#define NG (SAMPLES - 1)     /* interior gap rows of a sub-step's stack */
 #define N_SLOTS 8            /* cached (h, mode) matrix pairs */
 
 typedef struct {
@@ -47,13 +34,14 @@ typedef struct {
     double h;
     int airborne, used;
     double m[28]; /* Ad (4x4) then Bd (4x3), row-major: Discretisation._flatten */
-    int stacked;  /* g holds Discretisation._stack's G of (h, airborne) */
-    double g[NG * 8]; /* per interior sample: g_0..g_3, b_0..b_2, lim */
+    int stacked;  /* g holds the gap rows of (h, airborne): Discretisation._stack's G */
+    double g[NEWT_LIFT_OFF_ROWS(1, 4, 3)];
 } Slot;
 
 typedef struct {
-    double m_v, m_u, k_w, c_w, k_t, N_t0, gap0;
+    double m_v, m_u, k_w, c_w, k_t, N_t0;
     int lift_off;
+    NewtLiftOff tyre; /* the unilateral tyre: gap y_u - y_g - N_t0 / k_t */
     double A[2][16], B[2][12]; /* [0] tyre in contact, [1] airborne (no tyre spring) */
     Slot slot[N_SLOTS];
     int next;
@@ -148,51 +136,6 @@ static const double *flat_for(NewtInstance *inst, Cache *c, double h, int airbor
     return s ? s->m : NULL;
 }
 
-/* Discretisation._stack: the sub-step's slot with its interior gap rows (sample k = 1..7:
- * sign (y_u - y_g) on the flow Ad(h/8)^k, sign -1 airborne, summed left to right as the
- * Python twin's plain floats); NULL after newt_error */
-static const Slot *stack_for(NewtInstance *inst, Cache *c, double h, int airborne)
-{
-    Slot *s = slot_for(inst, c, h, airborne);
-    double m8[28], P[4] = {0.0, 1.0, 0.0, 0.0}, Q[3] = {0.0, 0.0, 0.0}, P2[4], Q2[3];
-    double sign = airborne ? -1.0 : 1.0, lim;
-    int k, j;
-    if (!s || s->stacked)
-        return s;
-    zoh(c, airborne, h / SAMPLES, m8);
-    lim = sign * c->gap0 + GAP_TOL;
-    for (k = 1; k < SAMPLES; k++) {
-        double *row = s->g + 8 * (k - 1);
-        const double *a = m8, *b = m8 + 16; /* a[4 l + j] = A8[l][j], b[3 l + j] = B8[l][j] */
-        for (j = 0; j < 4; j++) /* P, Q = P @ A8, Q + P @ B8 */
-            P2[j] = P[0] * a[j] + P[1] * a[4 + j] + P[2] * a[8 + j] + P[3] * a[12 + j];
-        for (j = 0; j < 3; j++)
-            Q2[j] = Q[j] + (P[0] * b[j] + P[1] * b[3 + j] + P[2] * b[6 + j] + P[3] * b[9 + j]);
-        for (j = 0; j < 4; j++)
-            row[j] = sign * (P[j] = P2[j]);
-        for (j = 0; j < 3; j++)
-            Q[j] = Q2[j];
-        row[4] = sign * (Q[0] - 1.0); /* the gap is y_u - y_g: the road input's column */
-        row[5] = sign * Q[1];
-        row[6] = sign * Q[2];
-        row[7] = lim;
-    }
-    s->stacked = 1;
-    return s;
-}
-
-/* Discretisation._sampled: an interior sample of the stack violates the mode */
-static int sampled(const double *g, const double *s, double u0, double u1, double u2)
-{
-    double x0 = s[0], x1 = s[1], x2 = s[2], x3 = s[3];
-    int k;
-    for (k = 0; k < NG; k++, g += 8)
-        if (g[0] * x0 + g[1] * x1 + g[2] * x2 + g[3] * x3 + g[4] * u0 + g[5] * u1 +
-            g[6] * u2 > g[7])
-            return 1;
-    return 0;
-}
-
 /* Discretisation._apply: 28 multiplications, summed left to right as the Python code */
 static void apply(const double *M, const double *s, double u0, double u1, double u2,
                   double *out)
@@ -206,180 +149,65 @@ static void apply(const double *M, const double *s, double u0, double u1, double
     }
 }
 
-/* ---- unilateral tyre -------------------------------------------------------------------- */
+/* ---- unilateral tyre: the model's side of newt_lift_off ---------------------------------- */
 
-typedef struct {
-    NewtInstance *inst;
-    Cache *c;
-    const double *s; /* state at the start of the flow */
-    int airborne;
-    double y_g, F_v, F_u;
-} Flow;
+/* Discretisation._mode_inputs: an airborne tyre's force N_t0 enters through F_u */
+static void mode_inputs(const NewtLiftOff *lo, const double *u, int mode, double *v)
+{
+    const Cache *c = (const Cache *)lo->model;
+    v[0] = u[0];
+    v[1] = u[1];
+    v[2] = mode ? u[2] - c->N_t0 : u[2];
+}
+
+/* Discretisation._stack and _end: the sub-step's cached product and its gap rows */
+static const double *substep(NewtInstance *inst, const NewtLiftOff *lo, double h, int mode,
+                             const double *x, const double *v, double *end)
+{
+    Slot *s = slot_for(inst, (Cache *)lo->model, h, mode);
+    if (!s)
+        return NULL;
+    if (!s->stacked) {
+        newt_lift_off_rows(lo, mode, h, s->g);
+        s->stacked = 1;
+    }
+    apply(s->m, x, v[0], v[1], v[2], end);
+    return s->g;
+}
 
 /* Discretisation._flow: Ad @ s + Bd @ u with numpy (uncached in Python; a cached pair of the
  * same step is the same float matrices). The dot products are summed in the order OpenBLAS's
  * dgemv_t kernels use (x86-64, measured bit-identical): 4 terms (p0 + p2) + (p1 + p3), 3 terms
  * fma(a2, x2, fma(a0, x0, a1 x1)). */
-static void flow(const Flow *f, double tau, double *out)
+static void flow(const NewtLiftOff *lo, double tau, int mode, const double *x, const double *v,
+                 double *out)
 {
-    double m[28], u[3];
+    const Cache *c = (const Cache *)lo->model;
+    double m[28];
     const double *M = m;
-    const Slot *hit;
+    const Slot *hit = lookup(c, tau, mode);
     int i;
-    if (tau <= 0.0) {
-        for (i = 0; i < 4; i++)
-            out[i] = f->s[i];
-        return;
-    }
-    hit = lookup(f->c, tau, f->airborne);
     if (hit)
         M = hit->m;
     else
-        zoh(f->c, f->airborne, tau, m);
-    u[0] = f->y_g;
-    u[1] = f->F_v;
-    u[2] = f->airborne ? f->F_u - f->c->N_t0 : f->F_u;
+        zoh(c, mode, tau, m);
     for (i = 0; i < 4; i++) {
         const double *a = M + 4 * i, *b = M + 16 + 3 * i;
-        double ax = (a[0] * f->s[0] + a[2] * f->s[2]) + (a[1] * f->s[1] + a[3] * f->s[3]);
-        double bu = fma(b[2], u[2], fma(b[0], u[0], b[1] * u[1]));
+        double ax = (a[0] * x[0] + a[2] * x[2]) + (a[1] * x[1] + a[3] * x[3]);
+        double bu = fma(b[2], v[2], fma(b[0], v[0], b[1] * v[1]));
         out[i] = ax + bu;
     }
 }
 
-/* _resolve's violation(tau): gap beyond the contact boundary, positive = mode must switch */
-static double violation(const Flow *f, double tau)
+static void zoh_of(const NewtLiftOff *lo, int mode, double tau, double *ad, double *bd)
 {
-    double x[4], gap;
-    flow(f, tau, x);
-    gap = x[1] - f->y_g - f->c->gap0;
-    return f->airborne ? -gap : gap;
-}
-
-static double violation_tol(double tau, void *data)
-{
-    return violation((const Flow *)data, tau) - GAP_TOL;
-}
-
-/* Discretisation._resolve: propagate h from s locating every contact switch inside; returns
- * the number of switches, or -1 after newt_error */
-static int resolve(NewtInstance *inst, Cache *c, double *s, double h, int *airborne,
-                   double y_g, double F_v, double F_u)
-{
-    Flow f;
-    double t = 0.0, cur[4];
-    int k, i;
-
-    for (i = 0; i < 4; i++)
-        cur[i] = s[i];
-    f.inst = inst;
-    f.c = c;
-    f.s = cur;
-    f.y_g = y_g;
-    f.F_v = F_v;
-    f.F_u = F_u;
-    for (k = 0; k < MAX_SWITCHES; k++) {
-        double rem = h - t, step = rem / 8, end[4], prev = 0.0, lo = 0.0, hi = 0.0, tau_star;
-        int hit = 0;
-        f.airborne = *airborne;
-        flow(&f, rem, end);
-        /* sample np.linspace(0, rem, 9)[1:] so a brief excursion is bracketed too */
-        for (i = 1; i <= 8; i++) {
-            double tau = i == 8 ? rem : (step == 0.0 ? (i / 8.0) * rem : i * step) + 0.0;
-            if (violation(&f, tau) > GAP_TOL) {
-                lo = prev;
-                hi = tau;
-                hit = 1;
-                break;
-            }
-            prev = tau;
-        }
-        if (!hit) {
-            for (i = 0; i < 4; i++)
-                s[i] = end[i];
-            return k;
-        }
-        if (violation(&f, lo) - GAP_TOL > 0.0) {
-            tau_star = lo; /* only at lo = 0 right after a switch: immediate */
-        } else {
-            int status;
-            double at, x;
-            char buf[32];
-            x = newt_brentq(violation_tol, &f, lo, hi, 1e-15, 4 * DBL_EPSILON, 100, &status,
-                            &at);
-            if (status == NEWT_BRENTQ_NAN) {
-                newt_error(inst, "The function value at x=%s is NaN; solver cannot continue.",
-                           newt_repr(at, buf));
-                return -1;
-            }
-            if (status == NEWT_BRENTQ_SIGNERR) {
-                newt_error(inst, "f(a) and f(b) must have different signs");
-                return -1;
-            }
-            if (status == NEWT_BRENTQ_CONVERR) {
-                newt_error(inst, "Failed to converge after 100 iterations.");
-                return -1;
-            }
-            tau_star = x;
-        }
-        flow(&f, tau_star, end);
-        for (i = 0; i < 4; i++)
-            cur[i] = end[i];
-        t += tau_star;
-        *airborne = !*airborne;
-        if (t >= h) {
-            for (i = 0; i < 4; i++)
-                s[i] = cur[i];
-            return k + 1;
-        }
-    }
-    newt_error(inst, "parameter 'tyre_lift_off' = True is invalid: more than %d contact "
-               "switches within %g s: chattering contact (reduce detect_dt)", MAX_SWITCHES, h);
-    return -1;
-}
-
-/* Discretisation.contact: tyre in (or, at the boundary, staying in) compression */
-static int in_contact(const Cache *c, const double *s, double y_g)
-{
-    double gap = s[1] - y_g - c->gap0;
-    return gap < 0.0 || (gap == 0.0 && s[3] <= 0.0);
-}
-
-/* Discretisation._step_lift_off */
-static int step_lift_off(NewtInstance *inst, Cache *c, double *s, double y_g, double F_v,
-                         double F_u, double dt)
-{
-    double n, h, k;
-    int airborne, resolves = 0, switches = 0;
-    if (newt_lift_off_substeps(inst, dt, DETECT_DT, MAX_SUBSTEPS, &n))
-        return -1;
-    h = dt / n;
-    airborne = !in_contact(c, s, y_g);
-    for (k = 0.0; k < n; k += 1.0) {
-        double u2 = airborne ? F_u - c->N_t0 : F_u, next[4], gap;
-        const Slot *st = stack_for(inst, c, h, airborne);
-        int i;
-        if (!st)
-            return -1;
-        apply(st->m, s, y_g, F_v, u2, next);
-        gap = next[1] - y_g - c->gap0;
-        if ((airborne ? gap < 0.0 : gap > 0.0) || sampled(st->g, s, y_g, F_v, u2)) {
-            int m;
-            for (i = 0; i < 4; i++)
-                next[i] = s[i];
-            if (++resolves > MAX_RESOLVES)
-                return newt_too_many_resolves(inst, MAX_RESOLVES, dt);
-            m = resolve(inst, c, next, h, &airborne, y_g, F_v, F_u);
-            if (m < 0)
-                return -1;
-            switches += m;
-            if (switches > MAX_STEP_SWITCHES)
-                return newt_too_many_switches(inst, MAX_STEP_SWITCHES, dt);
-        }
-        for (i = 0; i < 4; i++)
-            s[i] = next[i];
-    }
-    return 0;
+    double m[28];
+    int k;
+    zoh((const Cache *)lo->model, mode, tau, m);
+    for (k = 0; k < 16; k++)
+        ad[k] = m[k];
+    for (k = 0; k < 12; k++)
+        bd[k] = m[16 + k];
 }
 
 /* ---- the contract -------------------------------------------------------------------------- */
@@ -456,7 +284,20 @@ int model_build(NewtInstance *inst)
     c->k_t = r[VR_k_t];
     c->N_t0 = r[VR_N_t0];
     c->lift_off = lift_off;
-    c->gap0 = c->N_t0 / c->k_t; /* contact while y_u - y_g < N_t0 / k_t */
+    /* contact while y_u - y_g < N_t0 / k_t: state y_u (1), its speed z_u (3), input y_g (0) */
+    c->tyre.nx = 4;
+    c->tyre.nv = 3;
+    c->tyre.nc = 1;
+    c->tyre.contact[0].pos = 1;
+    c->tyre.contact[0].vel = 3;
+    c->tyre.contact[0].road = 0;
+    c->tyre.contact[0].gap0 = c->N_t0 / c->k_t;
+    c->tyre.detect_dt = DETECT_DT;
+    c->tyre.model = c;
+    c->tyre.mode_inputs = mode_inputs;
+    c->tyre.substep = substep;
+    c->tyre.flow = flow;
+    c->tyre.zoh = zoh_of;
     state_space(c);
     for (k = 0; k < N_SLOTS; k++)
         c->slot[k].used = 0;
@@ -500,8 +341,10 @@ int model_advance(NewtInstance *inst, double t, double h)
         else
             st->h = h;
     }
-    if (c->lift_off)
-        return step_lift_off(inst, c, st->x, r[VR_y_g], r[VR_F_v], r[VR_F_u], h);
+    if (c->lift_off) {
+        const double u[3] = {r[VR_y_g], r[VR_F_v], r[VR_F_u]};
+        return newt_lift_off_step(inst, &c->tyre, st->x, u, h);
+    }
     {
         const double *M = flat_for(inst, c, h, 0);
         if (!M)

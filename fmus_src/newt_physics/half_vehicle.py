@@ -39,7 +39,7 @@ so the result does not depend on the communication step for held inputs.
 
 Optional unilateral tyres (``tyre_lift_off``): each tyre is airborne while ``k_t (y_u - y_g)``
 exceeds its static load; its dynamic force then stays at ``N_t0`` (total load 0). Contact
-changes are located inside a step as in ``quarter_car``.
+changes are located inside a step by ``lift_off``, as in ``quarter_car``.
 """
 
 from __future__ import annotations
@@ -50,15 +50,8 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from .errors import (
-    ParameterError,
-    WorkLimitError,
-    check_finite,
-    check_positive,
-    lift_off_substeps,
-    too_many_resolves,
-    too_many_switches,
-)
+from . import lift_off
+from .errors import ParameterError, check_finite, check_positive
 
 __all__ = [
     "HalfVehicleParams",
@@ -347,32 +340,15 @@ def _zoh(A, B, dt):
     return E[:n, :n], E[:n, n:]
 
 
-class Discretisation:
+class Discretisation(lift_off.LiftOffStepping):
     """Exact zero-order-hold stepping (inputs held over each step) with optional lift-off.
 
-    ``(Ad, Bd)`` per step size and contact mode come from one matrix exponential and are cached.
-    With lift-off, steps are split into sub-steps no longer than ``detect_dt`` and each tyre's
-    contact is detected as in ``quarter_car``: the gap of both tyres is sampled at the
-    ``SAMPLES`` points ``linspace(0, h, SAMPLES + 1)[1:]`` of the sub-step (so an excursion that
-    starts and ends inside one sub-step is seen too, unless it falls between two samples), and a
-    sub-step where one goes more than ``GAP_TOL`` beyond its boundary is re-done on the exact
-    flow, each switch located by brentq at that tolerance (the new mode then starts on its own
-    side, so the next bracket after a bounce is always a sign change). The sampling costs one
-    cached 24-row product per sub-step: the sub-step's ``(Ad, Bd)`` with, below them, the two
-    gap rows at every sample (``Ad(h/8)^k``, its signs and offsets folded in).
-
-    The work of one lift-off step is bounded as quarter_car's (:class:`WorkLimitError`; the
-    native twin has the same bounds and messages): at most ``MAX_SUBSTEPS`` sub-steps (checked
-    first), ``MAX_RESOLVES`` of them re-done on the exact flow (>= 8 matrix exponentials each)
-    and ``MAX_SWITCHES`` contact switches in all (besides at most 16 in one sub-step, the
-    chattering limit).
+    ``(Ad, Bd)`` per step size and contact mode (front, rear airborne) come from one matrix
+    exponential and are cached. With lift-off, steps are split into sub-steps no longer than
+    ``detect_dt`` and both tyres' contact changes are located by :mod:`lift_off` (as the quarter
+    car's; the bounds ``MAX_SUBSTEPS``, ``MAX_RESOLVES``, ``MAX_SWITCHES`` of a step's work count
+    both tyres together).
     """
-
-    MAX_SUBSTEPS = 100_000   # as quarter_car.Discretisation
-    MAX_RESOLVES = 1_000
-    MAX_SWITCHES = 64        # both tyres together
-    GAP_TOL = 1e-13          # m, as quarter_car: a switch is located this far past the boundary
-    SAMPLES = 8              # gap samples per sub-step (quarter_car's per re-done interval)
 
     def __init__(self, p: HalfVehicleParams, dt: float = 1e-3, tyre_lift_off: bool = False,
                  detect_dt: float = 1e-3):
@@ -384,8 +360,11 @@ class Discretisation:
         self._ss = {mode: state_space(p, *mode) for mode in
                     ((False, False), (True, False), (False, True), (True, True))}
         self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-        self._stacks: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._gap0 = (self.geom.N_f0 / p.k_tf, self.geom.N_r0 / p.k_tr)
+        self._stacks: dict[tuple, tuple] = {}
+        # tyre i airborne while y_u - y_g > N_t0 / k_t: states y_uf, y_ur (2, 3), their speeds
+        # (6, 7), inputs y_gf, y_gr (0, 1)
+        self.contacts = (lift_off.Contact(2, 6, 0, self.geom.N_f0 / p.k_tf),
+                         lift_off.Contact(3, 7, 1, self.geom.N_r0 / p.k_tr))
 
     def matrices(self, dt: float | None = None, mode=(False, False)):
         """Cached ``(Ad, Bd)`` for step ``dt`` and airborne ``mode`` (front, rear)."""
@@ -400,49 +379,9 @@ class Discretisation:
             self._cache[key] = hit
         return hit
 
-    def _stack(self, h: float, mode):
-        """Cached ``(S_x, S_u, lim)`` of a lift-off sub-step ``h``: ``r = S_x x + S_u u`` holds
-        the end state (rows 0-7, ``Ad x + Bd u`` float for float: numpy sums each row alike
-        for 8 and 24 rows) and, for sample k = 1..8 and tyre i, ``sign_i (y_ui - y_gi)`` (rows
-        8 + 2 (k - 1) + i; sign -1 airborne); tyre i violates its mode beyond ``GAP_TOL`` at
-        sample k where that row exceeds ``lim``."""
-        key = (h, mode)
-        hit = self._stacks.get(key)
-        if hit is None:
-            Ad, Bd = self.matrices(h, mode)
-            A8, B8 = _zoh(*self._ss[mode], h / self.SAMPLES)
-            P, Q = np.eye(8)[2:4], np.zeros((2, 8))
-            rows_x, rows_u = [], []
-            for k in range(1, self.SAMPLES + 1):
-                if k < self.SAMPLES:  # gap rows of the flow over k h / 8: Ad(h/8)^k
-                    P, Q = P @ A8, Q + P @ B8
-                else:
-                    P, Q = Ad[2:4], Bd[2:4]
-                rows_x.append(P.copy())
-                rows_u.append(Q.copy())
-            Gx, Gu = np.concatenate(rows_x), np.concatenate(rows_u)
-            Gu[0::2, 0] -= 1.0  # the gap is y_u - y_g: the road input's column
-            Gu[1::2, 1] -= 1.0
-            sign = np.array([-1.0 if m else 1.0 for m in mode] * self.SAMPLES)
-            lim = sign * np.array(self._gap0 * self.SAMPLES) + self.GAP_TOL
-            hit = (np.concatenate([Ad, sign[:, None] * Gx]),
-                   np.concatenate([Bd, sign[:, None] * Gu]), lim)
-            if len(self._stacks) > 64:
-                self._stacks.clear()
-            self._stacks[key] = hit
-        return hit
-
     def _u(self, inputs, mode):
         g = self.geom
         return np.array(list(inputs) + [g.N_f0 if mode[0] else 0.0, g.N_r0 if mode[1] else 0.0])
-
-    def _mode(self, x, inputs):
-        """Airborne flags from the state: gap ``y_u - y_g - N_t0/k_t`` > 0 (or = 0, rising)."""
-        if not self.tyre_lift_off:
-            return (False, False)
-        gf = x[2] - inputs[0] - self._gap0[0]
-        gr = x[3] - inputs[1] - self._gap0[1]
-        return (gf > 0.0 or (gf == 0.0 and x[6] > 0.0), gr > 0.0 or (gr == 0.0 and x[7] > 0.0))
 
     def step(self, state, inputs, dt: float | None = None) -> np.ndarray:
         """State after ``dt`` (default ``self.dt``) with ``inputs`` (``INPUT_NAMES``) held."""
@@ -453,25 +392,19 @@ class Discretisation:
             return Ad @ x + Bd @ self._u(inputs, (False, False))
         return self._step_lift_off(x, inputs, dt)
 
-    def _step_lift_off(self, x, inputs, dt):
-        n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
-        h = dt / n
-        mode = self._mode(x, inputs)  # carried through the step, as quarter_car's
-        resolves = switches = 0
-        for _ in range(n):
-            Sx, Su, lim = self._stack(h, mode)
-            r = Sx @ x + Su @ self._u(inputs, mode)
-            if not (r[8:] > lim).any():
-                x = r[:8]
-                continue
-            resolves += 1
-            if resolves > self.MAX_RESOLVES:
-                raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
-            x, mode, k = self._resolve(x, h, mode, inputs)
-            switches += k
-            if switches > self.MAX_SWITCHES:
-                raise WorkLimitError(too_many_switches(self.MAX_SWITCHES, dt))
-        return x
+    # -- the model's side of lift_off.LiftOffStepping -----------------------------------------
+    _mode_inputs = _u
+
+    def _substep_matrices(self, h, mode):
+        return self.matrices(h, mode)
+
+    @staticmethod
+    def _end(M, x, v):
+        return M[0] @ x + M[1] @ v
+
+    def _sample_matrices(self, tau, mode):
+        A, B = _zoh(*self._ss[mode], tau)
+        return A.tolist(), B.tolist()
 
     def _flow(self, x, tau, mode, inputs):
         """Exact flow over an arbitrary ``tau`` (uncached; used only around contact switches)."""
@@ -480,58 +413,7 @@ class Discretisation:
         Ad, Bd = _zoh(*self._ss[mode], tau)
         return Ad @ x + Bd @ self._u(inputs, mode)
 
-    def _violation(self, y, i, mode, inputs):
-        """Tyre i's gap beyond its contact boundary in ``mode``: > 0 once it must switch."""
-        gp = y[2 + i] - inputs[i] - self._gap0[i]
-        return -gp if mode[i] else gp
-
-    def _resolve(self, x, h, mode, inputs, max_switches: int = 16):
-        """Propagate ``h`` from ``x`` locating every contact switch inside (sampling as
-        ``quarter_car``'s, brentq on the exact flow at ``GAP_TOL``); returns ``(state, mode,
-        number of switches)``."""
-        from scipy.optimize import brentq
-
-        tol, ns = self.GAP_TOL, self.SAMPLES
-        t = 0.0
-        for k in range(max_switches):
-            rem = h - t
-            taus = np.linspace(0.0, rem, ns + 1)[1:]
-            if rem == h:
-                Ad, Bd = self.matrices(rem, mode)
-                end = Ad @ x + Bd @ self._u(inputs, mode)
-            else:
-                end = self._flow(x, rem, mode, inputs)
-            v_lo = [self._violation(x, i, mode, inputs) for i in (0, 1)]
-            lo = hi = None
-            prev = 0.0
-            for j, tau in enumerate(taus):
-                y = end if j == ns - 1 else self._flow(x, tau, mode, inputs)
-                v = [self._violation(y, i, mode, inputs) for i in (0, 1)]
-                if max(v) > tol:
-                    lo, hi = prev, tau
-                    break
-                prev, v_lo = tau, v
-            if hi is None:
-                return end, mode, k
-
-            def f(tau, i, x=x, mode=mode):
-                return self._violation(self._flow(x, tau, mode, inputs), i, mode, inputs) - tol
-
-            roots = []
-            for i in (0, 1):
-                if v[i] > tol:
-                    # f(lo) > 0 only at lo = 0 right after a switch: an immediate one
-                    roots.append((lo if v_lo[i] - tol > 0.0 else
-                                  brentq(f, lo, hi, args=(i,), xtol=1e-15,
-                                         rtol=4 * np.finfo(float).eps), i))
-            tau_star, i = min(roots)  # the front tyre on a tie
-            x = self._flow(x, tau_star, mode, inputs)
-            t += tau_star
-            mode = tuple(not m if kk == i else m for kk, m in enumerate(mode))
-            if t >= h:
-                return x, mode, k + 1
-        raise ParameterError("tyre_lift_off", True, f"more than {max_switches} contact switches "
-                             f"within {h:g} s: chattering contact (reduce detect_dt)")
+    _exact_flow = _flow
 
     def outputs(self, state, inputs) -> Outputs:
         return outputs(self.p, state, inputs, self.tyre_lift_off, self.geom)

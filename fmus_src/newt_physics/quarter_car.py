@@ -27,15 +27,8 @@ from typing import Callable, Mapping, NamedTuple
 
 import numpy as np
 
-from .errors import (
-    ParameterError,
-    WorkLimitError,
-    check_finite,
-    check_positive,
-    lift_off_substeps,
-    too_many_resolves,
-    too_many_switches,
-)
+from . import lift_off
+from .errors import ParameterError, check_finite, check_positive
 
 __all__ = [
     "QuarterCarParams",
@@ -265,7 +258,7 @@ def _flatten(Ad: np.ndarray, Bd: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in Ad.ravel()) + tuple(float(v) for v in Bd.ravel())
 
 
-class Discretisation:
+class Discretisation(lift_off.LiftOffStepping):
     """Exact zero-order-hold stepping of the quarter car (inputs held over each step).
 
     Matrices ``exp(A dt)`` and ``int_0^dt exp(A s) ds B`` come from one matrix exponential of the
@@ -279,28 +272,11 @@ class Discretisation:
     tyre_lift_off : unilateral tyre (see module docstring); needs ``N_t0 > 0``
     N_t0 : static (total) tyre load, N; only used for ``N_t`` and the lift-off threshold
     detect_dt : with lift-off, steps are split into equal sub-steps no longer than this to look
-        for contact changes, which are then located exactly (root of the gap on the exact
-        sub-step flow, at ``GAP_TOL`` past the boundary). The gap is looked at in the
-        ``SAMPLES`` points ``linspace(0, h, SAMPLES + 1)[1:]`` of every sub-step ``h``, so a
-        flight or a landing that starts and ends inside one is caught too unless it falls
-        between two samples. The interior samples cost one cached product per sub-step (see
-        :meth:`_stack`); the end is the sub-step's own end state, tested as ever (beyond the
-        boundary at all), so a sub-step without a contact change gives the same bits as with
-        the end alone tested.
-
-    The work of one lift-off step is bounded (a step beyond it raises :class:`WorkLimitError`
-    before or while computing it; shorter steps work): at most ``MAX_SUBSTEPS`` detection
-    sub-steps (``dt <= MAX_SUBSTEPS * detect_dt``, checked first), at most ``MAX_RESOLVES``
-    sub-steps in which the gap changed sign (each costs >= 9 matrix exponentials to locate the
-    switch) and at most ``MAX_SWITCHES`` contact switches in all (besides at most 16 in one
-    sub-step, the chattering limit).
+        for contact changes, which are then located exactly (:mod:`lift_off`: the gap sampled
+        in ``SAMPLES`` points of every sub-step, the switch at ``GAP_TOL`` past the boundary,
+        the work of a step bounded by ``MAX_SUBSTEPS``, ``MAX_RESOLVES``, ``MAX_SWITCHES``).
+        A sub-step without a contact change is the contact mode's cached product.
     """
-
-    MAX_SUBSTEPS = 100_000   # ~0.1 s of plain float work
-    MAX_RESOLVES = 1_000     # ~1 s at worst (no switch found: 9 exact flows each)
-    MAX_SWITCHES = 64        # bouncing at the 20 Hz wheel hop: ~1.5 s of simulated time
-    GAP_TOL = 1e-13          # m: a switch is located this far past the boundary
-    SAMPLES = 8              # gap samples per sub-step and per re-done interval
 
     def __init__(self, p: QuarterCarParams, dt: float, tyre_lift_off: bool = False,
                  N_t0: float = 0.0, detect_dt: float = 1e-3):
@@ -320,7 +296,8 @@ class Discretisation:
         self.B_air[3, 0] = 0.0
         self._cache: dict[tuple, tuple[float, ...]] = {}
         self._stacks: dict[tuple, tuple] = {}
-        self._gap0 = self.N_t0 / p.k_t  # contact while y_u - y_g < N_t0 / k_t
+        # contact while y_u - y_g < N_t0 / k_t: the gap of state y_u (1), z_u (3), input y_g (0)
+        self.contacts = (lift_off.Contact(pos=1, vel=3, road=0, gap0=self.N_t0 / p.k_t),)
 
     # -- matrices ---------------------------------------------------------------------------
     def matrices(self, dt: float | None = None,
@@ -364,7 +341,7 @@ class Discretisation:
             dt = self.dt
         if not self.tyre_lift_off:
             return self._apply(self._flat(dt, False), state, y_g, F_v, F_u)
-        return self._step_lift_off(tuple(state), y_g, F_v, F_u, dt)
+        return self._step_lift_off(tuple(state), (y_g, F_v, F_u), dt)
 
     def step_ramp(self, state, y_g: float, F_v: float, F_u: float, dy_g: float, dF_v: float = 0.0,
                   dF_u: float = 0.0, dt: float | None = None):
@@ -394,69 +371,31 @@ class Discretisation:
     def contact(self, state, y_g: float) -> bool:
         """True if the tyre is (or, at the boundary, stays) in compression:
         N_t0 - k_t (y_u - y_g) > 0."""
-        gap = state[1] - y_g - self._gap0
-        return gap < 0.0 or (gap == 0.0 and state[3] <= 0.0)
+        return lift_off.in_contact(self.contacts[0], state, (y_g,))
 
     def _stack(self, h: float, airborne: bool) -> tuple[tuple[float, ...], tuple]:
         """Cached ``(M, G)`` of a lift-off sub-step ``h``: ``M`` its :meth:`_flat` matrices, ``G``
-        for the interior samples k = 1 .. SAMPLES - 1 (at ``k h / SAMPLES``) the rows
-        ``(g_0, .., g_3, b_0, b_1, b_2, lim)``: the mode is violated beyond ``GAP_TOL`` at
-        sample k where ``g . x + b . u > lim``. The row is ``sign (y_u - y_g)`` on the flow
-        ``Ad(h / SAMPLES)^k`` (sign -1 airborne), built in plain floats summed left to right
-        (the native twin's order; Python's ``sum`` would compensate)."""
-        key = (h, airborne)
-        hit = self._stacks.get(key)
-        if hit is None:
-            M = self._flat(h, airborne)
-            A8, B8 = _zoh(self.A_air if airborne else self.A, self.B_air if airborne else self.B,
-                          h / self.SAMPLES)
-            a, b = A8.tolist(), B8.tolist()
-            sign = -1.0 if airborne else 1.0
-            lim = sign * self._gap0 + self.GAP_TOL
-            P, Q = [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0]  # the y_u row of the flow so far
-            rows = []
-            for _ in range(1, self.SAMPLES):  # P, Q = P @ A8, Q + P @ B8
-                P, Q = ([P[0] * a[0][j] + P[1] * a[1][j] + P[2] * a[2][j] + P[3] * a[3][j]
-                         for j in range(4)],
-                        [Q[j] + (P[0] * b[0][j] + P[1] * b[1][j] + P[2] * b[2][j]
-                                 + P[3] * b[3][j]) for j in range(3)])
-                # the gap is y_u - y_g: the road input's column
-                rows.append(tuple(sign * v for v in P + [Q[0] - 1.0, Q[1], Q[2]]) + (lim,))
-            hit = (M, tuple(rows))
-            if len(self._stacks) > 64:  # variable step sizes: keep the cache bounded
-                self._stacks.clear()
-            self._stacks[key] = hit
-        return hit
+        for the interior samples k = 1 .. SAMPLES - 1 the rows ``(g_0, .., g_3, b_0, b_1, b_2,
+        lim)`` of :func:`lift_off.gap_rows`."""
+        return self._stack_for(h, (airborne,))
 
-    @staticmethod
-    def _sampled(G: tuple, s, u0: float, u1: float, u2: float) -> bool:
-        """True if an interior sample of :meth:`_stack`'s ``G`` violates the mode."""
-        x0, x1, x2, x3 = s
-        for g0, g1, g2, g3, b0, b1, b2, lim in G:
-            if g0 * x0 + g1 * x1 + g2 * x2 + g3 * x3 + b0 * u0 + b1 * u1 + b2 * u2 > lim:
-                return True
-        return False
+    # -- the model's side of lift_off.LiftOffStepping -----------------------------------------
+    def _mode_inputs(self, u, mode):
+        y_g, F_v, F_u = u
+        return (y_g, F_v, F_u - self.N_t0 if mode[0] else F_u)
 
-    def _step_lift_off(self, s, y_g, F_v, F_u, dt):
-        n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
-        h = dt / n
-        airborne = not self.contact(s, y_g)
-        resolves = switches = 0
-        for _ in range(n):
-            u2 = F_u - self.N_t0 if airborne else F_u
-            M, G = self._stack(h, airborne)
-            new = self._apply(M, s, y_g, F_v, u2)
-            gap = new[1] - y_g - self._gap0
-            if ((gap < 0.0) if airborne else (gap > 0.0)) or self._sampled(G, s, y_g, F_v, u2):
-                resolves += 1
-                if resolves > self.MAX_RESOLVES:
-                    raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
-                new, airborne, k = self._resolve(s, h, airborne, y_g, F_v, F_u)
-                switches += k
-                if switches > self.MAX_SWITCHES:
-                    raise WorkLimitError(too_many_switches(self.MAX_SWITCHES, dt))
-            s = new
-        return s
+    def _substep_matrices(self, h, mode):
+        return self._flat(h, mode[0])
+
+    def _end(self, M, x, v):
+        return self._apply(M, x, *v)
+
+    def _sample_matrices(self, tau, mode):
+        A, B = _zoh(self.A_air if mode[0] else self.A, self.B_air if mode[0] else self.B, tau)
+        return A.tolist(), B.tolist()
+
+    def _exact_flow(self, x, tau, mode, u):
+        return self._flow(x, tau, mode[0], *u)
 
     def _flow(self, s, tau, airborne, y_g, F_v, F_u):
         """Exact flow over an arbitrary ``tau`` (uncached; used only around contact switches)."""
@@ -465,47 +404,6 @@ class Discretisation:
         Ad, Bd = _zoh(self.A_air if airborne else self.A, self.B_air if airborne else self.B, tau)
         u = np.array([y_g, F_v, F_u - self.N_t0 if airborne else F_u])
         return tuple(float(v) for v in Ad @ np.asarray(s) + Bd @ u)
-
-    def _resolve(self, s, h, airborne, y_g, F_v, F_u, max_switches: int = 16):
-        """Propagate ``h`` from ``s`` locating every contact switch inside (brentq on the exact
-        flow); returns ``(state, airborne, number of switches)``."""
-        from scipy.optimize import brentq
-
-        tol = self.GAP_TOL  # the new mode starts on its own side of the boundary
-        t = 0.0
-        for k in range(max_switches):
-            rem = h - t
-
-            def violation(tau, s=s, airborne=airborne):
-                gap = self._flow(s, tau, airborne, y_g, F_v, F_u)[1] - y_g - self._gap0
-                return -gap if airborne else gap
-
-            end = self._flow(s, rem, airborne, y_g, F_v, F_u)
-            # Sample the remaining interval so that a brief excursion is bracketed too.
-            taus = np.linspace(0.0, rem, self.SAMPLES + 1)[1:]
-            hit = None
-            prev = 0.0
-            for tau in taus:
-                if violation(tau) > tol:
-                    hit = (prev, tau)
-                    break
-                prev = tau
-            if hit is None:
-                return end, airborne, k
-            lo, hi = hit
-            f_lo = violation(lo) - tol
-            if f_lo > 0.0:  # only possible at lo = 0 right after a switch: treat as immediate
-                tau_star = lo
-            else:
-                tau_star = brentq(lambda x: violation(x) - tol, lo, hi, xtol=1e-15,
-                                  rtol=4 * np.finfo(float).eps)
-            s = self._flow(s, tau_star, airborne, y_g, F_v, F_u)
-            t += tau_star
-            airborne = not airborne
-            if t >= h:
-                return s, airborne, k + 1
-        raise ParameterError("tyre_lift_off", True, f"more than {max_switches} contact switches "
-                             f"within {h:g} s: chattering contact (reduce detect_dt)")
 
     # -- outputs ----------------------------------------------------------------------------
     def derived_outputs(self, state, inputs) -> DerivedOutputs:

@@ -1,0 +1,238 @@
+"""Unilateral tyre contact of the exact zero-order-hold models (``quarter_car``, ``half_vehicle``).
+
+A tyre cannot pull: it is airborne while its wheel is above the lift-off point, i.e. while the
+**gap** ``x[pos] - u[road] - gap0`` (wheel height over the road, less the static deflection
+``gap0 = N_t0 / k_t``) is positive; its dynamic force then stays ``N_t0`` (total load 0). Between
+contact changes a model is linear in each **mode** (the tuple of airborne flags, one per tyre), so
+a held-input step is its exact flow; this module finds where the mode changes and is the one place
+that does it. A model gives only its equations: its tyres (:class:`Contact`), its mode's inputs,
+its cached sub-step product and its exact flow over any time (see :class:`LiftOffStepping`).
+
+The mode is a function of the state (no hidden discrete state: FMU state save/restore is the
+model's state vector). The gaps are the event indicators of the contact: they change sign at
+lift-off and touch-down (:func:`gaps`), and :func:`mode_of` is the mode after such an event.
+
+Stepping (:meth:`LiftOffStepping._step_lift_off`): a step is split into equal sub-steps no longer
+than ``detect_dt``; each is the mode's cached product, accepted unless its end is beyond a
+boundary at all or one of the ``SAMPLES - 1`` interior samples at ``k h / SAMPLES`` is more than
+``GAP_TOL`` beyond (one cached product of gap rows, :func:`gap_rows`). Such a sub-step is re-done
+on the exact flow: sampled at ``linspace(0, rem, SAMPLES + 1)[1:]`` of what remains, the earliest
+switch located by brentq where the gap is ``GAP_TOL`` past the boundary (so the new mode starts on
+its own side and the next bracket after a bounce is a sign change), the tyre's mode flipped, and
+on (at most ``MAX_SUBSTEP_SWITCHES`` switches in one sub-step: chattering contact).
+
+The work of one step is bounded (:class:`WorkLimitError`; shorter steps work): at most
+``MAX_SUBSTEPS`` sub-steps (checked first), ``MAX_RESOLVES`` of them re-done on the exact flow
+(>= 9 matrix exponentials each) and ``MAX_SWITCHES`` contact switches in all. The native twins
+share ``fmus_native/lib/newt_lift_off.c``, the same algorithm float for float.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from .errors import (
+    ParameterError,
+    WorkLimitError,
+    lift_off_substeps,
+    too_many_resolves,
+    too_many_switches,
+)
+
+__all__ = ["Contact", "gap", "gaps", "in_contact", "mode_of", "violation", "gap_rows",
+           "LiftOffStepping"]
+
+
+class Contact(NamedTuple):
+    """One unilateral tyre of a model: its gap is ``x[pos] - u[road] - gap0`` (m, > 0
+    airborne), its wheel's vertical speed ``x[vel]`` (m/s)."""
+
+    pos: int      # state index of the wheel-centre height
+    vel: int      # state index of its vertical speed
+    road: int     # input index of the road height under it (the same in a mode's inputs)
+    gap0: float   # N_t0 / k_t, m: the static tyre deflection
+
+
+def gap(c: Contact, x, u) -> float:
+    """The tyre's gap beyond its lift-off point, m (> 0: airborne)."""
+    return x[c.pos] - u[c.road] - c.gap0
+
+
+def gaps(contacts: Sequence[Contact], x, u) -> list[float]:
+    """The event indicators of lift-off and touch-down: every tyre's :func:`gap`."""
+    return [gap(c, x, u) for c in contacts]
+
+
+def in_contact(c: Contact, x, u) -> bool:
+    """True if the tyre is (or, at the boundary, stays) in compression."""
+    g = gap(c, x, u)
+    return g < 0.0 or (g == 0.0 and x[c.vel] <= 0.0)
+
+
+def mode_of(contacts: Sequence[Contact], x, u) -> tuple[bool, ...]:
+    """The mode of state ``x`` under inputs ``u``: airborne flags, one per tyre."""
+    return tuple(not in_contact(c, x, u) for c in contacts)
+
+
+def violation(c: Contact, x, u, airborne: bool) -> float:
+    """How far the tyre is beyond its boundary in its mode, m: > 0 once the mode must switch."""
+    g = gap(c, x, u)
+    return -g if airborne else g
+
+
+def gap_rows(contacts: Sequence[Contact], mode, A_s, B_s, samples: int,
+             gap_tol: float) -> tuple[tuple[float, ...], ...]:
+    """Gap rows of a sub-step whose flow over ``h / samples`` is ``x' = A_s x + B_s v`` (lists of
+    rows; ``v`` the mode's inputs): for the interior samples k = 1 .. samples - 1 (tyre i
+    fastest) the row ``(g_x..., g_v..., lim)`` with ``g_x . x + g_v . v > lim`` where the tyre is
+    more than ``gap_tol`` beyond its boundary at ``k h / samples``: ``sign (x[pos] - v[road])`` on
+    the flow ``A_s^k`` (sign -1 airborne), summed left to right in plain floats (as the native
+    twin; numpy or Python's ``sum`` would sum otherwise)."""
+    n, m = len(A_s), len(B_s[0])
+    P = [[1.0 if j == c.pos else 0.0 for j in range(n)] for c in contacts]
+    Q = [[0.0] * m for _ in contacts]
+    rows = []
+    for _ in range(1, samples):
+        for i, c in enumerate(contacts):
+            p, q = P[i], Q[i]  # P, Q = P @ A_s, Q + P @ B_s
+            P[i] = [_dot_col(p, A_s, j) for j in range(n)]
+            Q[i] = [q[j] + _dot_col(p, B_s, j) for j in range(m)]
+            sign = -1.0 if mode[i] else 1.0
+            row = P[i] + Q[i]
+            row[n + c.road] -= 1.0  # the gap is x[pos] - u[road]: the road input's column
+            rows.append(tuple(sign * v for v in row) + (sign * c.gap0 + gap_tol,))
+    return tuple(rows)
+
+
+def _dot_col(p, M, j):
+    acc = p[0] * M[0][j]
+    for k in range(1, len(p)):
+        acc += p[k] * M[k][j]
+    return acc
+
+
+class LiftOffStepping:
+    """The lift-off stepping of a model's ``Discretisation`` (see the module docstring).
+
+    The model sets ``contacts`` (its :class:`Contact` tuple), ``detect_dt`` and ``_stacks = {}``
+    (the cache of :meth:`_stack_for`) and implements:
+
+    * ``_mode_inputs(u, mode)``: the mode's flow inputs from the held inputs ``u`` (an airborne
+      tyre's constant force ``N_t0`` enters as an input);
+    * ``_substep_matrices(h, mode)``: the cached matrices of a sub-step (opaque here);
+    * ``_end(M, x, v)``: the sub-step's end state from them (the model's own product);
+    * ``_sample_matrices(tau, mode)``: ``(A_s, B_s)`` of the flow over ``tau`` as lists of rows;
+    * ``_exact_flow(x, tau, mode, u)``: the exact flow over any ``tau >= 0`` (uncached).
+    """
+
+    MAX_SUBSTEPS = 100_000       # ~0.1 s of plain float work
+    MAX_RESOLVES = 1_000         # ~1 s at worst (no switch found: 9 exact flows each)
+    MAX_SWITCHES = 64            # all tyres together; bouncing at the 20 Hz wheel hop: ~1.5 s
+    MAX_SUBSTEP_SWITCHES = 16    # in one sub-step: chattering contact beyond
+    GAP_TOL = 1e-13              # m: a switch is located this far past the boundary
+    SAMPLES = 8                  # gap samples per sub-step and per re-done interval
+
+    contacts: tuple[Contact, ...] = ()
+    detect_dt: float
+
+    def _stack_for(self, h: float, mode) -> tuple:
+        """Cached ``(M, G)`` of a sub-step ``h`` in ``mode``: the model's matrices and the
+        :func:`gap_rows` of its interior samples."""
+        stacks = self._stacks
+        key = (h, mode)
+        hit = stacks.get(key)
+        if hit is None:
+            M = self._substep_matrices(h, mode)
+            A_s, B_s = self._sample_matrices(h / self.SAMPLES, mode)
+            hit = (M, gap_rows(self.contacts, mode, A_s, B_s, self.SAMPLES, self.GAP_TOL))
+            if len(stacks) > 64:  # variable step sizes: keep the cache bounded
+                stacks.clear()
+            stacks[key] = hit
+        return hit
+
+    @staticmethod
+    def _sampled(G: tuple, x, v) -> bool:
+        """True if an interior sample of the gap rows ``G`` is beyond its limit."""
+        z = [*map(float, x), *map(float, v)]
+        for row in G:
+            acc = row[0] * z[0]
+            for j in range(1, len(z)):
+                acc += row[j] * z[j]
+            if acc > row[-1]:
+                return True
+        return False
+
+    def _crossed(self, x, u, mode) -> bool:
+        """True if a tyre is beyond its boundary at all at the sub-step's end ``x``."""
+        for c, air in zip(self.contacts, mode, strict=True):
+            if violation(c, x, u, air) > 0.0:
+                return True
+        return False
+
+    def _step_lift_off(self, x, u, dt: float):
+        """State after ``dt`` with the held inputs ``u``, every contact change located."""
+        n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
+        h = dt / n
+        mode = mode_of(self.contacts, x, u)
+        resolves = switches = 0
+        for _ in range(n):
+            v = self._mode_inputs(u, mode)
+            M, G = self._stack_for(h, mode)
+            new = self._end(M, x, v)
+            if self._crossed(new, u, mode) or self._sampled(G, x, v):
+                resolves += 1
+                if resolves > self.MAX_RESOLVES:
+                    raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
+                new, mode, k = self._resolve(x, h, mode, u)
+                switches += k
+                if switches > self.MAX_SWITCHES:
+                    raise WorkLimitError(too_many_switches(self.MAX_SWITCHES, dt))
+            x = new
+        return x
+
+    def _resolve(self, x, h: float, mode, u):
+        """Propagate ``h`` from ``x`` locating every contact switch inside (brentq on the exact
+        flow); returns ``(state, mode, number of switches)``."""
+        from scipy.optimize import brentq
+
+        tol, ns, cs = self.GAP_TOL, self.SAMPLES, self.contacts
+        t = 0.0
+        for k in range(self.MAX_SUBSTEP_SWITCHES):
+            rem = h - t
+            end = self._exact_flow(x, rem, mode, u)
+            # sample the remaining interval so that a brief excursion is bracketed too
+            taus = np.linspace(0.0, rem, ns + 1)[1:]
+            v_lo = [violation(c, x, u, a) for c, a in zip(cs, mode, strict=True)]
+            lo = hi = None
+            prev = 0.0
+            for j, tau in enumerate(taus):
+                y = end if j == ns - 1 else self._exact_flow(x, tau, mode, u)
+                v = [violation(c, y, u, a) for c, a in zip(cs, mode, strict=True)]
+                if max(v) > tol:
+                    lo, hi = prev, tau
+                    break
+                prev, v_lo = tau, v
+            if hi is None:
+                return end, mode, k
+
+            def f(tau, i, x=x, mode=mode):
+                return violation(cs[i], self._exact_flow(x, tau, mode, u), u, mode[i]) - tol
+
+            roots = []
+            for i in range(len(cs)):
+                if v[i] > tol:
+                    # f(lo) > 0 only at lo = 0 right after a switch: an immediate one
+                    roots.append((lo if v_lo[i] - tol > 0.0 else
+                                  brentq(f, lo, hi, args=(i,), xtol=1e-15,
+                                         rtol=4 * np.finfo(float).eps), i))
+            tau_star, i = min(roots)  # the first tyre on a tie
+            x = self._exact_flow(x, tau_star, mode, u)
+            t += tau_star
+            mode = tuple(not a if kk == i else a for kk, a in enumerate(mode))
+            if t >= h:
+                return x, mode, k + 1
+        raise ParameterError("tyre_lift_off", True, f"more than {self.MAX_SUBSTEP_SWITCHES} "
+                             f"contact switches within {h:g} s: chattering contact (reduce "
+                             "detect_dt)")
