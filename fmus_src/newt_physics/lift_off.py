@@ -29,6 +29,7 @@ share ``fmus_native/lib/newt_lift_off.c``, the same algorithm float for float.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -72,8 +73,13 @@ def in_contact(c: Contact, x, u) -> bool:
 
 
 def mode_of(contacts: Sequence[Contact], x, u) -> tuple[bool, ...]:
-    """The mode of state ``x`` under inputs ``u``: airborne flags, one per tyre."""
-    return tuple(not in_contact(c, x, u) for c in contacts)
+    """The mode of state ``x`` under inputs ``u``: airborne flags, one per tyre (not
+    :func:`in_contact`, inline: once per step)."""
+    mode = []
+    for pos, vel, road, gap0 in contacts:
+        g = x[pos] - u[road] - gap0
+        mode.append(not (g < 0.0 or (g == 0.0 and x[vel] <= 0.0)))
+    return tuple(mode)
 
 
 def violation(c: Contact, x, u, airborne: bool) -> float:
@@ -82,8 +88,24 @@ def violation(c: Contact, x, u, airborne: bool) -> float:
     return -g if airborne else g
 
 
+class GapRows(tuple):
+    """The gap rows of :func:`gap_rows` with ``test(*x, *v)``: True if a row is beyond its limit
+    (the rows compiled into one expression, constants inlined and summed left to right, so the
+    test costs what a hand-unrolled one does)."""
+
+    def __new__(cls, rows, n: int):
+        self = super().__new__(cls, rows)
+        names = ", ".join(f"z{j}" for j in range(n))
+        terms = " or ".join(
+            "(" + " + ".join(f"({r[j]!r}) * z{j}" for j in range(n)) + f") > ({r[n]!r})"
+            for r in rows)
+        self.test = eval(f"lambda {names}: {terms or 'False'}",  # our own floats only
+                         {"__builtins__": {}, "inf": math.inf, "nan": math.nan})
+        return self
+
+
 def gap_rows(contacts: Sequence[Contact], mode, A_s, B_s, samples: int,
-             gap_tol: float) -> tuple[tuple[float, ...], ...]:
+             gap_tol: float) -> GapRows:
     """Gap rows of a sub-step whose flow over ``h / samples`` is ``x' = A_s x + B_s v`` (lists of
     rows; ``v`` the mode's inputs): for the interior samples k = 1 .. samples - 1 (tyre i
     fastest) the row ``(g_x..., g_v..., lim)`` with ``g_x . x + g_v . v > lim`` where the tyre is
@@ -103,7 +125,7 @@ def gap_rows(contacts: Sequence[Contact], mode, A_s, B_s, samples: int,
             row = P[i] + Q[i]
             row[n + c.road] -= 1.0  # the gap is x[pos] - u[road]: the road input's column
             rows.append(tuple(sign * v for v in row) + (sign * c.gap0 + gap_tol,))
-    return tuple(rows)
+    return GapRows(rows, n + m)
 
 
 def _dot_col(p, M, j):
@@ -153,35 +175,32 @@ class LiftOffStepping:
         return hit
 
     @staticmethod
-    def _sampled(G: tuple, x, v) -> bool:
+    def _sampled(G: GapRows, x, v) -> bool:
         """True if an interior sample of the gap rows ``G`` is beyond its limit."""
-        z = [*map(float, x), *map(float, v)]
-        for row in G:
-            acc = row[0] * z[0]
-            for j in range(1, len(z)):
-                acc += row[j] * z[j]
-            if acc > row[-1]:
-                return True
-        return False
-
-    def _crossed(self, x, u, mode) -> bool:
-        """True if a tyre is beyond its boundary at all at the sub-step's end ``x``."""
-        for c, air in zip(self.contacts, mode, strict=True):
-            if violation(c, x, u, air) > 0.0:
-                return True
-        return False
+        if isinstance(x, np.ndarray):  # plain floats: numpy scalars cost 3x
+            x = x.tolist()
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        return G.test(*x, *v)
 
     def _step_lift_off(self, x, u, dt: float):
         """State after ``dt`` with the held inputs ``u``, every contact change located."""
         n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
         h = dt / n
-        mode = mode_of(self.contacts, x, u)
+        contacts = self.contacts
+        mode = mode_of(contacts, x, u)
         resolves = switches = 0
         for _ in range(n):
             v = self._mode_inputs(u, mode)
             M, G = self._stack_for(h, mode)
             new = self._end(M, x, v)
-            if self._crossed(new, u, mode) or self._sampled(G, x, v):
+            crossed = False  # a tyre beyond its boundary at all at the end (gap(), inline)
+            for (pos, _, road, gap0), air in zip(contacts, mode, strict=True):
+                g = new[pos] - u[road] - gap0
+                if (g < 0.0) if air else (g > 0.0):
+                    crossed = True
+                    break
+            if crossed or self._sampled(G, x, v):
                 resolves += 1
                 if resolves > self.MAX_RESOLVES:
                     raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))

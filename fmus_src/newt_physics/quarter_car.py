@@ -324,11 +324,11 @@ class Discretisation(lift_off.LiftOffStepping):
 
     # -- stepping ---------------------------------------------------------------------------
     @staticmethod
-    def _apply(M: tuple[float, ...], s, u0: float, u1: float,
-               u2: float) -> tuple[float, float, float, float]:
+    def _apply(M: tuple[float, ...], s, u) -> tuple[float, float, float, float]:
         (a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33,
          b00, b01, b02, b10, b11, b12, b20, b21, b22, b30, b31, b32) = M
         x0, x1, x2, x3 = s
+        u0, u1, u2 = u
         return (a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3 + b00 * u0 + b01 * u1 + b02 * u2,
                 a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3 + b10 * u0 + b11 * u1 + b12 * u2,
                 a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3 + b20 * u0 + b21 * u1 + b22 * u2,
@@ -340,7 +340,7 @@ class Discretisation(lift_off.LiftOffStepping):
         if dt is None:
             dt = self.dt
         if not self.tyre_lift_off:
-            return self._apply(self._flat(dt, False), state, y_g, F_v, F_u)
+            return self._apply(self._flat(dt, False), state, (y_g, F_v, F_u))
         return self._step_lift_off(tuple(state), (y_g, F_v, F_u), dt)
 
     def step_ramp(self, state, y_g: float, F_v: float, F_u: float, dy_g: float, dF_v: float = 0.0,
@@ -361,7 +361,7 @@ class Discretisation(lift_off.LiftOffStepping):
         if G is None:
             G = tuple(float(v) for v in _foh_gamma1(self.A, self.B, dt).ravel())
             self._cache[key] = G
-        x0, x1, x2, x3 = self._apply(self._flat(dt, False), state, y_g, F_v, F_u)
+        x0, x1, x2, x3 = self._apply(self._flat(dt, False), state, (y_g, F_v, F_u))
         (g00, g01, g02, g10, g11, g12, g20, g21, g22, g30, g31, g32) = G
         return (x0 + g00 * dy_g + g01 * dF_v + g02 * dF_u,
                 x1 + g10 * dy_g + g11 * dF_v + g12 * dF_u,
@@ -387,8 +387,7 @@ class Discretisation(lift_off.LiftOffStepping):
     def _substep_matrices(self, h, mode):
         return self._flat(h, mode[0])
 
-    def _end(self, M, x, v):
-        return self._apply(M, x, *v)
+    _end = _apply
 
     def _sample_matrices(self, tau, mode):
         A, B = _zoh(self.A_air if mode[0] else self.A, self.B_air if mode[0] else self.B, tau)
