@@ -73,8 +73,8 @@ def in_contact(c: Contact, x, u) -> bool:
 
 
 def mode_of(contacts: Sequence[Contact], x, u) -> tuple[bool, ...]:
-    """The mode of state ``x`` under inputs ``u``: airborne flags, one per tyre (not
-    :func:`in_contact`, inline: once per step)."""
+    """The mode of state ``x`` under inputs ``u``: airborne flags, one per tyre (the complement
+    of :func:`in_contact`, written out: it runs once per step)."""
     mode = []
     for pos, vel, road, gap0 in contacts:
         g = x[pos] - u[road] - gap0
