@@ -14,11 +14,12 @@ calls back into this module for the FMUs and packs ``<out>/ssp/*.ssp``. As a mod
 imports the application (``newt_cosim`` imports it, through ``newt_cosim.ssp.build``).
 
 Unique module names (all pythonfmu FMUs in one process share one interpreter and module cache):
-each FMU gets a *build id* = SHA-256 over its script, ``newt_fmu_base.py``, the whole
-``newt_physics`` package, its bundled resources and the PythonFMU version. Inside the FMU the
-script, the base class and the physics package are named with the first 8 hex digits of it
-(``newt_fmu_quarter_car_<id>.py``, ``newt_fmu_base_<id>.py``, ``newt_physics_<id>/``); the
-script's import lines are rewritten to match. Two FMUs, or two versions of one FMU, therefore
+each FMU gets a *build id* = SHA-256 over its script, the shared FMU modules (``BASE_MODULES``:
+``newt_fmu_base.py`` and its siblings), the whole ``newt_physics`` package, its bundled resources
+and the PythonFMU version. Inside the FMU the script, the shared modules and the physics package
+are named with the first 8 hex digits of it (``newt_fmu_quarter_car_<id>.py``,
+``newt_fmu_base_<id>.py``, ``newt_fmu_vars_<id>.py``, ..., ``newt_physics_<id>/``); their import
+lines are rewritten to match. Two FMUs, or two versions of one FMU, therefore
 never share a module; two copies of the *same* build share it harmlessly (identical code). The id
 is per FMU (not only per physics version) on purpose: a shared package would import a
 submodule lazily from the extraction folder of whichever FMU came first, and FMPy deletes that
@@ -26,7 +27,9 @@ folder after a simulation. The GUID is derived from the build id, so a rebuild o
 sources is skipped ("up to date") and keeps its GUID.
 
 ``build_all(out_dir)`` is the API for tests and the application; ``add_arguments`` and
-``build_from_args`` are the FMU part of the build command.
+``build_from_args`` are the FMU part of the build command. One import direction between the two
+build scripts: ``build_native.py`` imports this module (declarations, resources), never the
+other way round; the application calls each (``newt_cosim.ssp.build``).
 """
 
 from __future__ import annotations
@@ -44,7 +47,10 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 FMUS_SRC = HERE / "fmus_src"
 PHYSICS = FMUS_SRC / "newt_physics"
-BASE = FMUS_SRC / "newt_fmu_base.py"
+# the modules every PythonFMU FMU bundles beside its script (the base class, the declaration
+# vocabulary, the model description and documentation, the exit guard)
+BASE_MODULES = ("newt_fmu_base", "newt_fmu_vars", "newt_fmu_xml", "newt_fmu_exit")
+BASE_FILES = tuple(FMUS_SRC / f"{m}.py" for m in BASE_MODULES)
 
 # model name (= class name = modelIdentifier) -> script in fmus_src
 FMUS: dict[str, str] = {
@@ -119,7 +125,7 @@ def build_id(name: str, resources: list[Path]) -> str:
 
     h = hashlib.sha256()
     h.update(f"pythonfmu {pythonfmu.__version__}\n".encode())
-    for p in [FMUS_SRC / FMUS[name], BASE] + _physics_files():
+    for p in [FMUS_SRC / FMUS[name], *BASE_FILES] + _physics_files():
         h.update(p.relative_to(FMUS_SRC).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
     for p in resources:
         h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
@@ -131,13 +137,15 @@ def guid_for(name: str, bid: str) -> str:
     return _src_module("newt_fmu_base").fmu_guid(name, bid)
 
 
-_IMPORT_RE = re.compile(r"^(\s*(?:from|import)\s+)(newt_physics|newt_fmu_base)\b", re.M)
+_BUNDLED = "|".join(("newt_physics",) + BASE_MODULES)
+_IMPORT_RE = re.compile(rf"^(\s*(?:from|import)\s+)({_BUNDLED})\b", re.M)
 
 
 def rewrite_imports(source: str, suffix: str) -> str:
-    """Rename ``newt_physics``/``newt_fmu_base`` in import statements to ``<name>_<suffix>``."""
+    """Rename ``newt_physics`` and the ``BASE_MODULES`` in import statements to
+    ``<name>_<suffix>``."""
     out = _IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)}_{suffix}", source)
-    if re.search(r"^\s*(?:from|import)\s+(newt_physics|newt_fmu_base)\b", out, re.M):
+    if re.search(rf"^\s*(?:from|import)\s+({_BUNDLED})\b", out, re.M):
         raise BuildError("import rewrite incomplete")
     return out
 
@@ -153,8 +161,11 @@ def _stage(name: str, stage: Path, bid: str, resources: list[Path]) -> tuple[Pat
     text += f"\n\n# added by build_fmus.py: build id (GUID source)\n{name}.BUILD_ID = {bid!r}\n"
     script = stage / f"{script_src.stem}_{suffix}.py"
     script.write_text(text)
-    base = stage / f"newt_fmu_base_{suffix}.py"
-    base.write_text(rewrite_imports(BASE.read_text(), suffix))
+    bases = []
+    for src in BASE_FILES:
+        base = stage / f"{src.stem}_{suffix}.py"
+        base.write_text(rewrite_imports(src.read_text(), suffix))
+        bases.append(base)
     pkg = stage / f"newt_physics_{suffix}"
     shutil.copytree(PHYSICS, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     res = []
@@ -162,7 +173,7 @@ def _stage(name: str, stage: Path, bid: str, resources: list[Path]) -> tuple[Pat
         dst = stage / r.name
         shutil.copy2(r, dst)
         res.append(dst)
-    return script, [pkg, base] + res
+    return script, [pkg, *bases] + res
 
 
 def _purge_modules(suffix: str, stage: Path):
@@ -306,7 +317,8 @@ def update_docs(path: Path) -> bool:
 
 # ---------------------------------------------------------------------------------- CLI
 def add_arguments(parser: argparse.ArgumentParser):
-    """The options of the FMU build (``--out``, ``--only``, ``--force``, ``--docs``)."""
+    """The options of the FMU build (``--out``, ``--only``, ``--force``, ``--docs``); the native
+    twins' own options come from ``build_native.add_arguments``."""
     parser.add_argument("--out", default=str(HERE / "build"),
                         help="build root (FMUs go to OUT/fmus)")
     parser.add_argument("--only", action="append", choices=list(FMUS), metavar="NAME",
@@ -314,10 +326,6 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
     parser.add_argument("--docs", metavar="PATH",
                         help="also regenerate the variable tables in PATH")
-    parser.add_argument("--no-native", action="store_true",
-                        help="do not build the native (C) twins into OUT/fmus-native")
-    parser.add_argument("--skip-win64", action="store_true",
-                        help="native twins without the win64 DLL (no mingw-w64 cross-compiler)")
 
 
 def build_from_args(args) -> dict[str, Path] | None:
@@ -335,48 +343,6 @@ def build_from_args(args) -> dict[str, Path] | None:
         changed = update_docs(Path(args.docs))
         print(f"{args.docs}: {'updated' if changed else 'up to date'}")
     return paths
-
-
-def native_builder():
-    """The sibling script ``build_native.py`` (the native twins' build; it imports this module
-    back by name for the declarations)."""
-    if str(HERE) not in sys.path:
-        sys.path.insert(0, str(HERE))
-    import build_native
-
-    return build_native
-
-
-def build_native_from_args(args) -> dict[str, Path] | None:
-    """The native twins (``build_native.build_all``) as ``args`` say: ``{}`` with ``--no-native``
-    or when ``--only`` names no model that has a twin; None after printing the failure."""
-    import os
-    import shutil
-
-    build_native = native_builder()
-    names = [n for n in (args.only or build_native.models()) if n in build_native.models()]
-    if args.no_native or not names:
-        return {}
-    cc = os.environ.get("CC", "cc")
-    if not shutil.which(cc):  # the PythonFMU set and its SSPs do not need one: go on without
-        print(f"build_native: skipped, no C compiler '{cc}' (Debian: apt-get install gcc); "
-              "the native twins and NewtFrontSuspension-native.ssp are not built",
-              file=sys.stderr)
-        return {}
-    skip_win64 = args.skip_win64
-    if not skip_win64 and not shutil.which(build_native.MINGW):
-        print(f"build_native: no {build_native.MINGW}: linux64 binaries only (Debian: apt-get "
-              "install gcc-mingw-w64-x86-64 for the win64 DLLs)", file=sys.stderr)
-        skip_win64 = True
-    try:
-        built = build_native.build_all(args.out, only=names, force=args.force,
-                                       skip_win64=skip_win64)
-    except build_native.BuildError as exc:
-        print(f"build_native: FAILED: {exc}", file=sys.stderr)
-        return None
-    for name, path in built.items():
-        print(f"{name + ' (native)':<27} {path.stat().st_size / 1024:>7.1f}kB  {path}")
-    return built
 
 
 def _print_table(results: list[BuildResult]):

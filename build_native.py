@@ -11,7 +11,7 @@ in ``fmus_src``, through ``build_fmus.dev_class``):
 
 * ``model_interface.h`` (MODEL_IDENTIFIER, MODEL_GUID, NVARS, VR_<name>, NEWT_VARIABLE_TABLE,
   DEFAULT_STEP, DEFAULT_STOP) - the per-model half of ``fmus_native/fmi/newt_model.h``;
-* ``modelDescription.xml`` by ``newt_fmu_base.model_description`` (the PythonFMU twin's
+* ``modelDescription.xml`` by ``newt_fmu_xml.model_description`` (the PythonFMU twin's
   generator) with the native GUID ``fmu_guid(name, build_id, "native")``, needsExecutionTool
   false and the C files as SourceFiles;
 * ``binaries/linux64/<Name>.so`` (``cc``/``$CC``) and ``binaries/win64/<Name>.dll``
@@ -28,7 +28,9 @@ versions; an FMU whose GUID matches is "up to date" and not rebuilt. Every FMU m
 fails naming the package (Debian: gcc-mingw-w64-x86-64) unless win64 is skipped explicitly
 (``--skip-win64`` / ``skip_win64=True``).
 
-API: ``build_all(out_dir, only=None, force=False, skip_win64=False) -> {name: Path}``.
+API: ``build_all(out_dir, only=None, force=False, skip_win64=False) -> {name: Path}``;
+``add_arguments`` and ``build_from_args`` are the native part of the build command. This script
+imports ``build_fmus`` (the declarations, the resources), never the other way round.
 """
 
 from __future__ import annotations
@@ -185,13 +187,15 @@ def _compiler_version(cc: str) -> str:
 
 def build_id(model_c: Path, cls, header: str, resources: list[Path], compilers: list[str]) -> str:
     """SHA-256 over everything that goes into the native FMU of ``cls`` (hex)."""
-    import newt_fmu_base
+    import newt_fmu_vars
+    import newt_fmu_xml
 
     h = hashlib.sha256()
     for p in source_files(model_c) + resources:
         h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
     for part in (header.encode(), _declaration(cls), Path(__file__).read_bytes(),
-                 Path(newt_fmu_base.__file__).read_bytes()):
+                 Path(newt_fmu_vars.__file__).read_bytes(),
+                 Path(newt_fmu_xml.__file__).read_bytes()):
         h.update(part + b"\0")
     for cc in compilers:
         h.update(_compiler_version(cc).encode() + b"\0")
@@ -283,7 +287,7 @@ def build_fmu(cls, model_c: Path, fmu_dir: Path, resources: list[Path] = (), for
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
-    from newt_fmu_base import fmu_guid, model_description
+    from newt_fmu_xml import fmu_guid, model_description
 
     name = cls.__name__
     resources = list(resources)
@@ -353,6 +357,43 @@ def build_all(out_dir, only=None, force: bool = False, skip_win64: bool = False)
     names = models() if not only else list(only)
     fmu_dir = Path(out_dir) / "fmus-native"
     return {n: build_one(n, fmu_dir, force=force, skip_win64=skip_win64) for n in names}
+
+
+# ---------------------------------------------------------------------------------- build command
+def add_arguments(parser: argparse.ArgumentParser):
+    """The native twins' options of the build command (``newt-cosim build`` = ``python
+    build_fmus.py``), beside ``build_fmus.add_arguments`` (``--out``, ``--only``, ``--force``)."""
+    parser.add_argument("--no-native", action="store_true",
+                        help="do not build the native (C) twins into OUT/fmus-native")
+    parser.add_argument("--skip-win64", action="store_true",
+                        help="native twins without the win64 DLL (no mingw-w64 cross-compiler)")
+
+
+def build_from_args(args) -> dict[str, Path] | None:
+    """The native twins (:func:`build_all`) as ``args`` say: ``{}`` with ``--no-native`` or when
+    ``--only`` names no model that has a twin; None after printing the failure."""
+    names = [n for n in (args.only or models()) if n in models()]
+    if args.no_native or not names:
+        return {}
+    cc = os.environ.get("CC", "cc")
+    if not shutil.which(cc):  # the PythonFMU set and its SSPs do not need one: go on without
+        print(f"build_native: skipped, no C compiler '{cc}' (Debian: apt-get install gcc); "
+              "the native twins and NewtFrontSuspension-native.ssp are not built",
+              file=sys.stderr)
+        return {}
+    skip_win64 = args.skip_win64
+    if not skip_win64 and not shutil.which(MINGW):
+        print(f"build_native: no {MINGW}: linux64 binaries only (Debian: apt-get "
+              "install gcc-mingw-w64-x86-64 for the win64 DLLs)", file=sys.stderr)
+        skip_win64 = True
+    try:
+        built = build_all(args.out, only=names, force=args.force, skip_win64=skip_win64)
+    except BuildError as exc:
+        print(f"build_native: FAILED: {exc}", file=sys.stderr)
+        return None
+    for name, path in built.items():
+        print(f"{name + ' (native)':<27} {path.stat().st_size / 1024:>7.1f}kB  {path}")
+    return built
 
 
 def main(argv=None) -> int:

@@ -1,13 +1,14 @@
 """Shared pythonfmu base class of the Newt FMUs.
 
-Every Newt FMU declares its interface once, as a list of :class:`Var` (name, type, causality,
-unit, start, min/max, description and, for outputs, the inputs it depends on directly). From that
-list this base class
+Every Newt FMU declares its interface once, as a list of :class:`Var` (``newt_fmu_vars``: name,
+type, causality, unit, start, min/max, description and, for outputs, the inputs it depends on
+directly). From that list this base class
 
 * registers the pythonfmu variables (value reference = position in the list),
-* writes a complete FMI 2.0 ``modelDescription.xml`` (``to_xml``): UnitDefinitions, units on every
-  Real, min/max, ModelStructure Outputs *with* ``dependencies`` and InitialUnknowns,
-  DefaultExperiment and the model metadata; plain pythonfmu omits most of this,
+* writes a complete FMI 2.0 ``modelDescription.xml`` (``to_xml``, by ``newt_fmu_xml``):
+  UnitDefinitions, units on every Real, min/max, ModelStructure Outputs *with* ``dependencies``
+  and InitialUnknowns, DefaultExperiment and the model metadata; plain pythonfmu omits most of
+  this,
 * serves get/set with a lean hot path (one ``getattr``/``setattr`` per value, no type dispatch),
 * recomputes direct-feedthrough outputs when an input was set since the last evaluation
   (an output read after ``fmi2SetReal`` reflects the new inputs, as FMI requires),
@@ -29,57 +30,54 @@ list this base class
   cannot return fmi2Error from Python: ``do_step() -> False`` is fmi2Discard, every other call
   returns fmi2OK, an exception is fmi2Fatal (see ``exit_initialization_mode``), and
 * on Linux releases PythonFMU 0.7's static interpreter state before the process exits
-  (``_reset_pythonfmu_states``): its ELF destructor would otherwise touch freed memory at exit
-  and abort the process (docs/native_hosts.md, section 1).
+  (``newt_fmu_exit``): its ELF destructor would otherwise touch freed memory at exit and abort
+  the process (docs/native_hosts.md, section 1).
 
 A subclass implements ``_build`` (validate parameters, make physics objects, calculated
 parameters), ``_initial_state``, ``_advance(t, h)`` (integrate the held inputs over one step),
 ``_evaluate`` (outputs from state and current inputs) and ``_get_internal``/``_set_internal``
 (the physics state as a JSON-able list).
 
-This module is copied into every FMU under a unique name by ``build_fmus.py``; it must not keep
-mutable module-level state and imports nothing of the project.
+The declaration helpers are re-exported here, so an FMU script imports everything it needs from
+this module. This module and its siblings (``newt_fmu_vars``, ``newt_fmu_xml``,
+``newt_fmu_exit``) are copied into every FMU under unique names by ``build_fmus.py``; they keep
+no mutable module-level state and import nothing of the project but ``newt_physics.units``.
 """
 
 from __future__ import annotations
 
-import atexit
-import html
 import json
 import math
 import operator
 import sys
-import types
-import uuid
 from abc import abstractmethod
-from typing import Any, NamedTuple, Optional, Sequence
-from xml.etree.ElementTree import Element, SubElement
+from typing import Sequence
+from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-__all__ = ["Var", "param", "cparam", "inp", "out", "NewtFmuBase", "UNITS", "model_description",
-           "fmu_guid", "nominal_of", "POSITIVE"]
+from newt_fmu_exit import guard_pythonfmu_exit
+from newt_fmu_vars import (
+    NOMINALS,
+    POSITIVE,
+    UNITS,
+    Var,
+    cparam,
+    inp,
+    nominal_of,
+    out,
+    param,
+    physics_param,
+    variability,
+)
+from newt_fmu_xml import documentation_html, fmu_guid, model_description, variable_rows
 
-# SI unit definitions (BaseUnit exponents), shared with the SSD generator
-from newt_physics.units import NOMINALS, UNITS  # noqa: E402
-
-# display units a tool may offer (name, factor, offset): value_display = factor * value_SI
-_DISPLAY_UNITS = {
-    "m": [("mm", 1000.0)],
-    "rad": [("deg", 180.0 / math.pi)],
-    "m/s": [("km/h", 3.6)],
-    "N/m": [("kN/m", 1e-3)],
-    "W": [("kW", 1e-3)],
-}
+__all__ = ["Var", "param", "cparam", "inp", "out", "physics_param", "NewtFmuBase", "UNITS",
+           "NOMINALS", "model_description", "fmu_guid", "nominal_of", "POSITIVE"]
 
 _VARIABLE_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-
-#: Declared ``min`` of a parameter that must be > 0. FMI's min is inclusive, so "> 0" is written
-#: as the smallest positive normal double (C ``DBL_MIN``): 0 is outside it, and so are the
-#: subnormal numbers, whose reciprocals overflow.
-POSITIVE = sys.float_info.min
 
 # FMI 2.0 co-simulation states (``_mode``) -> names in messages, and what may be set there
 _STATE_NAMES = {"instantiated": "Instantiated", "init": "InitializationMode",
@@ -88,133 +86,6 @@ _SET_TABLES = {"instantiated": "_set_before", "init": "_set_before", "step": "_s
                "terminated": "_set_none"}
 # a step may end past the stopTime by this much (relative) to allow for rounding in the master
 _STOP_TOLERANCE = 1e-9
-
-
-class Var(NamedTuple):
-    """One FMU variable.
-
-    Attributes
-    ----------
-    name : FMI name, also the Python attribute holding the value
-    type : ``Real``, ``Integer``, ``Boolean`` or ``String``
-    causality : ``parameter``, ``calculatedParameter``, ``input`` or ``output``
-    unit : SI unit (a key of :data:`UNITS`), Real only
-    start : start value (parameters and inputs)
-    description : one line, what it is (thesis symbol/equation)
-    min, max : physical bounds written to the model description (checked again at runtime)
-    depends : names of the inputs an output depends on *directly* within a step
-    nominal : FMI ``nominal`` of a Real input or output (default: :data:`NOMINALS` of its unit)
-    """
-
-    name: str
-    type: str
-    causality: str
-    unit: str = ""
-    start: Any = None
-    description: str = ""
-    min: Optional[float] = None
-    max: Optional[float] = None
-    depends: tuple = ()
-    nominal: Optional[float] = None
-
-
-def param(name, start, unit="", description="", min=None, max=None, type="Real") -> Var:
-    """A fixed parameter (settable before initialisation only)."""
-    return Var(name, type, "parameter", unit if type == "Real" else "", start, description,
-               min, max)
-
-
-def physics_param(name, table, note="", **kw) -> Var:
-    """A fixed parameter taken whole from the physics parameter tables
-    (``newt_physics.parameters``: a ``ParameterSet`` or a name -> ``Parameter`` mapping): start
-    value, unit and description with its thesis source, so the FMU cannot drift from them;
-    ``note`` adds what is specific to this FMU."""
-    p = table.meta(name) if hasattr(table, "meta") else table[name]
-    description = f"{p.description} ({p.source})" + (f"; {note}" if note else "")
-    return param(name, p.value, p.unit, description, **kw)
-
-
-def cparam(name, unit="", description="") -> Var:
-    """A calculated parameter (computed from the parameters at initialisation)."""
-    return Var(name, "Real", "calculatedParameter", unit, None, description)
-
-
-def inp(name, start, unit="", description="", type="Real", nominal=None) -> Var:
-    """A continuous (Real) or discrete input."""
-    return Var(name, type, "input", unit if type == "Real" else "", start, description,
-               nominal=nominal)
-
-
-def out(name, unit="", description="", depends=(), type="Real", nominal=None) -> Var:
-    """An output; ``depends`` lists the inputs it depends on directly (feedthrough)."""
-    return Var(name, type, "output", unit if type == "Real" else "", None, description,
-               depends=tuple(depends), nominal=nominal)
-
-
-# the exit guard (docs/native_hosts.md section 1); a marker module in sys.modules, not a module
-# global, because every FMU carries its own renamed copy of this module and one handler, which
-# visits every loaded library, serves them all
-_EXIT_GUARD = "_newt_pythonfmu_exit_guard"
-
-
-def _reset_pythonfmu_states():
-    """Release the static ``PyState`` of the PythonFMU 0.7 libraries in the process now.
-
-    At a normal exit glibc runs the libraries' C++ static destructors (``__cxa_atexit``) before
-    their ELF destructors; PythonFMU's ELF destructor then resets its already destroyed static
-    ``shared_ptr<PyState>`` and decrements a counter in freed heap memory (``free(): corrupted
-    unsorted chunks``, SIGABRT). Resetting it first, through the library's own exported
-    ``finalizePythonInterpreter``, leaves both destructors an empty pointer. In a Python program
-    (``sys.orig_argv`` set) atexit handlers run before any of that, with every library intact.
-    In an interpreter PythonFMU itself started in a C host they run inside the exit handlers,
-    after later-loaded libraries were destroyed: safe there only with a single library.
-    """
-    import ctypes
-    import os
-
-    class PhdrInfo(ctypes.Structure):  # the head of struct dl_phdr_info
-        _fields_ = [("addr", ctypes.c_void_p), ("name", ctypes.c_char_p)]
-
-    class DlInfo(ctypes.Structure):  # struct Dl_info
-        _fields_ = [("fname", ctypes.c_char_p), ("fbase", ctypes.c_void_p),
-                    ("sname", ctypes.c_char_p), ("saddr", ctypes.c_void_p)]
-
-    libc, names, resets = ctypes.CDLL(None), [], []
-    visitor = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(PhdrInfo), ctypes.c_size_t,
-                               ctypes.c_void_p)
-    libc.dl_iterate_phdr(visitor(lambda info, size, data: names.append(info.contents.name) or 0),
-                         None)
-    for name in filter(None, names):
-        try:
-            lib = ctypes.CDLL(name.decode(), os.RTLD_NOLOAD | os.RTLD_LAZY)
-            fn = lib.finalizePythonInterpreter
-        except (OSError, AttributeError, UnicodeError):
-            continue
-        found = DlInfo()  # only the library's own symbol, not one of its dependencies'
-        if (libc.dladdr(ctypes.cast(fn, ctypes.c_void_p), ctypes.byref(found))
-                and found.fname == name and found.sname == b"finalizePythonInterpreter"):
-            resets.append(fn)
-    if getattr(sys, "orig_argv", None) or len(resets) == 1:
-        for fn in resets:
-            fn()
-
-
-def _guard_pythonfmu_exit():
-    """Register :func:`_reset_pythonfmu_states` once per process, however many FMUs (module
-    copies) are loaded (Linux: the only platform measured)."""
-    if sys.platform.startswith("linux") and _EXIT_GUARD not in sys.modules:
-        sys.modules[_EXIT_GUARD] = types.ModuleType(_EXIT_GUARD)
-        atexit.register(_reset_pythonfmu_states)
-
-
-def _fmt(value, vtype: str) -> str:
-    if vtype == "Real":
-        return repr(float(value))  # shortest round-trip representation
-    if vtype == "Boolean":
-        return "true" if value else "false"
-    if vtype == "Integer":
-        return str(int(value))
-    return str(value)
 
 
 class NewtFmuBase(Fmi2Slave):
@@ -267,7 +138,7 @@ class NewtFmuBase(Fmi2Slave):
                 raise ValueError(f"{cls.__name__}.{v.name}: unit '{v.unit}' is not defined")
             setattr(self, v.name, v.start if v.start is not None else _zero(v.type))
             kw = dict(causality=Fmi2Causality[v.causality], description=v.description or None,
-                      variability=Fmi2Variability[_variability(v)])
+                      variability=Fmi2Variability[variability(v)])
             self.register_variable(_VARIABLE_CLASSES[v.type](v.name, **kw))
         # value reference -> attribute name, per type and state: a dict holds only the
         # references allowed, so a wrong type, a reference that does not exist or one that
@@ -309,7 +180,7 @@ class NewtFmuBase(Fmi2Slave):
                                                if v.causality == "calculatedParameter")
         self._snapshot_computed = _getter(self._computed)
         assert len(self._names_all) == n
-        _guard_pythonfmu_exit()
+        guard_pythonfmu_exit()
 
     # ------------------------------------------------------------------ hooks for subclasses
     @abstractmethod
@@ -731,192 +602,13 @@ class NewtFmuBase(Fmi2Slave):
     # ------------------------------------------------------------------ documentation
     @classmethod
     def variable_rows(cls):
-        """(name, type, causality, unit, start, description, min, max, nominal, depends) per
-        variable; a min of ``POSITIVE`` (declared as DBL_MIN: FMI's min is inclusive) reads
-        "> 0"."""
-        rows = []
-        for i, v in enumerate(cls.VARIABLES):
-            start = "" if v.start is None else _fmt(v.start, v.type)
-            rows.append(dict(vr=i, name=v.name, type=v.type, causality=v.causality,
-                             unit=v.unit, start=start, description=v.description,
-                             min=("" if v.min is None else "> 0" if v.min == POSITIVE
-                                  else _fmt(v.min, v.type)),
-                             max="" if v.max is None else _fmt(v.max, v.type),
-                             nominal="" if nominal_of(v) is None else _fmt(nominal_of(v), "Real"),
-                             depends=", ".join(v.depends)))
-        return rows
+        """The declaration as table rows (``newt_fmu_xml.variable_rows``)."""
+        return variable_rows(cls)
 
     @classmethod
     def documentation_html(cls) -> str:
-        """``documentation/index.html``: variables, equations (thesis sections), conventions."""
-        e = html.escape
-        rows = "\n".join(
-            f"<tr><td>{r['vr']}</td><td><code>{e(r['name'])}</code></td><td>{r['type']}</td>"
-            f"<td>{r['causality']}</td><td>{e(r['unit'])}</td><td>{e(r['start'])}</td>"
-            f"<td>{e(r['min'])}</td><td>{e(r['max'])}</td><td>{e(r['nominal'])}</td>"
-            f"<td>{e(r['depends'])}</td>"
-            f"<td>{e(r['description'])}</td></tr>" for r in cls.variable_rows())
-        eqs = "\n".join(f"<li><b>{e(ref)}</b>: <code>{e(txt)}</code></li>"
-                        for ref, txt in cls.EQUATIONS)
-        conv = "\n".join(f"<li>{e(c)}</li>" for c in cls.CONVENTIONS)
-        return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{cls.__name__} FMU</title>
-<style>body{{font-family:sans-serif;max-width:70em;margin:auto}}
-td,th{{border:1px solid #ccc;padding:2px 6px}}
-table{{border-collapse:collapse}}</style></head><body>
-<h1>{cls.__name__}</h1>
-<p>{e(cls.DESCRIPTION)}</p>
-<p>FMI 2.0 co-simulation FMU built with PythonFMU; needs CPython with numpy and scipy on the
-importing machine. Source of the physics: Lange, <i>Development of front suspension for an
-electric two-wheeled amphibious vehicle</i>, KTH 2015. All values SI.</p>
-<h2>Equations</h2><ul>{eqs}</ul>
-<h2>Sign conventions</h2><ul>{conv}</ul>
-<h2>Variables</h2>
-<p>"depends on" lists the inputs an output depends on directly within a communication step
-(ModelStructure/Outputs dependencies); empty = depends on the state only.</p>
-<table><tr><th>vr</th><th>name</th><th>type</th><th>causality</th><th>unit</th><th>start</th>
-<th>min</th><th>max</th><th>nominal</th><th>depends on</th><th>description</th></tr>
-{rows}
-</table>
-<h2>Status codes</h2><ul>
-<li>Invalid parameter (including a value outside the declared min/max, or not finite):
-fmi2ExitInitializationMode logs an error naming the parameter and value; every following
-fmi2DoStep returns fmi2Discard (repeating the reason). The call itself returns OK: PythonFMU can
-signal an error only through a Python exception, which it reports as fmi2Fatal and which leaves
-the instance unusable.</li>
-<li>A call the FMI 2.0 co-simulation state table forbids (e.g. fmi2GetReal before
-fmi2EnterInitializationMode, fmi2DoStep after fmi2Terminate), a step size that is not finite and
-&gt; 0, a step past the stopTime, an invalid value reference: logged with status Error and
-latched like that (PythonFMU returns OK, fmi2Discard for fmi2DoStep).</li>
-<li>A step that cannot be computed, would give a non-finite output or needs more work than one
-step may take: error logged (naming the output and the inputs, or the limit), fmi2DoStep
-returns fmi2Discard; state and outputs stay as before the step.</li>
-<li>A failed output evaluation after fmi2SetReal: error logged, the previous (finite) outputs are
-kept, the next fmi2DoStep returns fmi2Discard. Restoring an FMU state from before clears it, and
-so does fmi2Reset.</li>
-<li>FMU states can be saved and restored in every state, exactly.</li>
-<li>No NaN or Inf computed by the FMU ever leaves it.</li></ul>
-</body></html>
-"""
-
-
-def nominal_of(v: Var) -> Optional[float]:
-    """The declared FMI ``nominal`` of a Real input or output (its own, else its unit's), or
-    None (parameters, other types, units without a typical scale)."""
-    if v.type != "Real" or v.causality not in ("input", "output"):
-        return None
-    return v.nominal if v.nominal is not None else NOMINALS.get(v.unit)
-
-
-def fmu_guid(model: str, build_id: str, flavour: str = "") -> str:
-    """GUID of a build: a name-based UUID of the model, the build id and the flavour
-    (``""`` = PythonFMU, ``"native"`` = the C twin), so a rebuild of unchanged sources keeps it."""
-    key = (f"newt-fmu:{model}:{build_id}" if not flavour
-           else f"newt-fmu:{flavour}:{model}:{build_id}")
-    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, key)) + "}"
-
-
-def model_description(cls, *, guid: str, generation_tool: str, needs_execution_tool: bool,
-                      log_categories: dict, source_files: Sequence[str] = ()) -> Element:
-    """The FMI 2.0 CS ``modelDescription.xml`` element of FMU class ``cls``, from its declaration
-    (``VARIABLES``, ``DESCRIPTION``, ``DEFAULT_STEP``/``DEFAULT_STOP``, metadata).
-
-    One generator for both twins: the PythonFMU build (``to_xml``) and the native C build
-    (``source_files`` lists the C files of ``sources/``) differ only in the arguments.
-    """
-    variables = list(cls.VARIABLES)
-    index = {v.name: i + 1 for i, v in enumerate(variables)}
-    root = Element("fmiModelDescription", dict(
-        fmiVersion="2.0",
-        modelName=cls.__name__,
-        guid=guid,
-        description=cls.DESCRIPTION,
-        author=cls.author,
-        version=cls.MODEL_VERSION,
-        copyright=cls.copyright,
-        license=cls.license,
-        generationTool=generation_tool,
-        variableNamingConvention="flat",
-        numberOfEventIndicators="0",
-    ))
-    options = dict(
-        modelIdentifier=cls.__name__,
-        needsExecutionTool="true" if needs_execution_tool else "false",
-        canHandleVariableCommunicationStepSize="true",
-        canInterpolateInputs="false",
-        maxOutputDerivativeOrder="0",
-        canRunAsynchronuously="false",
-        canBeInstantiatedOnlyOncePerProcess="false",
-        canNotUseMemoryManagementFunctions="true",
-        canGetAndSetFMUstate="true",
-        canSerializeFMUstate="true",
-        providesDirectionalDerivative="false",
-    )
-    cs = SubElement(root, "CoSimulation", options)
-    if source_files:
-        files = SubElement(cs, "SourceFiles")
-        for name in source_files:
-            SubElement(files, "File", {"name": name})
-
-    used = sorted({v.unit for v in variables if v.type == "Real"})
-    units = SubElement(root, "UnitDefinitions")
-    for u in used:
-        unit = SubElement(units, "Unit", {"name": u})
-        SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
-        for dname, factor in _DISPLAY_UNITS.get(u, ()):
-            SubElement(unit, "DisplayUnit", {"name": dname, "factor": repr(factor)})
-
-    cats = SubElement(root, "LogCategories")
-    for name, desc in log_categories.items():
-        SubElement(cats, "Category", {"name": name, "description": desc})
-
-    SubElement(root, "DefaultExperiment", dict(startTime="0.0", stopTime=repr(cls.DEFAULT_STOP),
-                                               stepSize=repr(cls.DEFAULT_STEP)))
-
-    mv = SubElement(root, "ModelVariables")
-    for i, v in enumerate(variables):
-        attrib = dict(name=v.name, valueReference=str(i))
-        if v.description:
-            attrib["description"] = v.description
-        attrib["causality"] = v.causality
-        attrib["variability"] = _variability(v)
-        if v.causality != "input":  # FMI 2.0: inputs must not declare initial
-            attrib["initial"] = "exact" if v.causality == "parameter" else "calculated"
-        sv = SubElement(mv, "ScalarVariable", attrib)
-        tattr = {}
-        if v.type == "Real":
-            tattr["unit"] = v.unit
-        if v.min is not None:
-            tattr["min"] = _fmt(v.min, v.type)
-        if v.max is not None:
-            tattr["max"] = _fmt(v.max, v.type)
-        nominal = nominal_of(v)
-        if nominal is not None:
-            tattr["nominal"] = repr(float(nominal))
-        if v.causality in ("parameter", "input"):
-            tattr["start"] = _fmt(v.start, v.type)
-        SubElement(sv, v.type, tattr)
-
-    ms = SubElement(root, "ModelStructure")
-    inputs = {v.name for v in variables if v.causality == "input"}
-    params = [index[v.name] for v in variables if v.causality == "parameter"]
-    outs = SubElement(ms, "Outputs")
-    for v in variables:
-        if v.causality != "output":
-            continue
-        bad = set(v.depends) - inputs
-        if bad:
-            raise ValueError(f"{cls.__name__}.{v.name} depends on non-inputs {sorted(bad)}")
-        deps = sorted(index[d] for d in v.depends)
-        SubElement(outs, "Unknown", {"index": str(index[v.name]),
-                                     "dependencies": " ".join(map(str, deps))})
-    iu = SubElement(ms, "InitialUnknowns")
-    for v in variables:
-        if v.causality in ("output", "calculatedParameter"):
-            deps = sorted(set(params) | {index[d] for d in v.depends})
-            SubElement(iu, "Unknown", {"index": str(index[v.name]),
-                                       "dependencies": " ".join(map(str, deps))})
-    return root
+        """``documentation/index.html`` (``newt_fmu_xml.documentation_html``)."""
+        return documentation_html(cls)
 
 
 _INF = math.inf
@@ -929,12 +621,6 @@ def _getter(names):
     if len(names) > 1:
         return operator.attrgetter(*names)
     return lambda obj, _n=tuple(names): tuple(getattr(obj, n) for n in _n)
-
-
-def _variability(v: Var) -> str:
-    if v.causality in ("parameter", "calculatedParameter"):
-        return "fixed"
-    return "continuous" if v.type == "Real" else "discrete"
 
 
 def _zero(vtype: str):

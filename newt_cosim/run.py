@@ -38,12 +38,11 @@ def ensure_ssp(path: str | Path | None = None, native: bool = False) -> Path:
     path = Path(path) if path is not None else default()
     if path.is_file():
         return path
-    build_fmus = build.load_build_fmus()
     print(f"building {path} (FMUs + SSP) ...", file=sys.stderr)
     if native:
-        native_fmus = build_fmus.native_builder().build_all(paths.build_dir())
+        native_fmus = build.load_build_native().build_all(paths.build_dir())
         return pack.pack_ssp(native_fmus, path)
-    return pack.pack_ssp(build_fmus.build_all(paths.build_dir()), path)
+    return pack.pack_ssp(build.load_build_fmus().build_all(paths.build_dir()), path)
 
 
 def _physics_params(args):

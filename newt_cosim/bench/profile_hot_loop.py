@@ -106,10 +106,10 @@ def _slave(fl, i):
     """The Python slave object of FMU i, from the bundled script in its extracted resources."""
     fmu = fl.fmus[i]
     res = Path(fmu.unzipDirectory) / "resources"
-    script = next(p for p in res.glob("newt_fmu_*.py") if not p.name.startswith("newt_fmu_base"))
+    script = (res / "slavemodule.txt").read_text().strip()  # PythonFMU names its script here
     if str(res) not in sys.path:
         sys.path.insert(0, str(res))
-    mod = importlib.import_module(script.stem)
+    mod = importlib.import_module(script)
     return getattr(mod, fmu.modelIdentifier)(instance_name=fmu.instanceName, resources=str(res),
                                               visible=False)
 

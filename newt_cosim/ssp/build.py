@@ -1,11 +1,12 @@
 """``newt-cosim build`` (= ``python build_fmus.py``): build everything - the FMUs and both SSPs.
 
-The FMUs are built, validated and documented by ``build_fmus.py`` at the root of the source
-checkout (the FMU sources are not part of the installed package); the SSPs are packed by
-:mod:`newt_cosim.ssp.pack`. One import direction: the application loads ``build_fmus.py``
-(:func:`load_build_fmus`, the one loader), ``build_fmus.py`` never imports the application; only
-its ``__main__`` hands the command line over to :func:`main` here, so that ``python build_fmus.py``
-keeps building everything.
+The FMUs are built, validated and documented by ``build_fmus.py`` (PythonFMU) and
+``build_native.py`` (the C twins) at the root of the source checkout (the FMU sources are not
+part of the installed package); the SSPs are packed by :mod:`newt_cosim.ssp.pack`. One import
+direction: the application loads the two scripts (:func:`load_build_fmus`,
+:func:`load_build_native`, one loader), ``build_native.py`` imports ``build_fmus.py`` and neither
+imports the application; only ``build_fmus.py``'s ``__main__`` hands the command line over to
+:func:`main` here, so that ``python build_fmus.py`` keeps building everything.
 
 Registered by ``newt_cosim.cli`` (module name ``build`` in ``SUBCOMMAND_MODULES``).
 """
@@ -18,7 +19,7 @@ import sys
 
 from newt_cosim import paths
 
-__all__ = ["load_build_fmus", "add_arguments", "add_parser", "run", "main"]
+__all__ = ["load_build_fmus", "load_build_native", "add_arguments", "add_parser", "run", "main"]
 
 _DESCRIPTION = ("Build the Newt FMUs into OUT/fmus and their native twins into OUT/fmus-native, "
                 "validate each with FMPy, and pack the SSPs into OUT/ssp (NewtFrontSuspension, "
@@ -26,28 +27,42 @@ _DESCRIPTION = ("Build the Newt FMUs into OUT/fmus and their native twins into O
                 "NewtHalfVehicle-native).")
 
 
+def _load_script(name: str):
+    """The module ``name`` (``build_fmus`` or ``build_native``) of the source checkout."""
+    if name in sys.modules:
+        return sys.modules[name]
+    script = paths.checkout("building the FMUs") / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, script)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
 def load_build_fmus():
     """The module ``build_fmus`` of the source checkout (:func:`newt_cosim.paths.checkout`).
 
     Raises :class:`newt_cosim.paths.SourceCheckoutError` outside a checkout.
     """
-    if "build_fmus" in sys.modules:
-        return sys.modules["build_fmus"]
-    script = paths.checkout("building the FMUs") / "build_fmus.py"
-    spec = importlib.util.spec_from_file_location("build_fmus", script)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["build_fmus"] = module
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules["build_fmus"]
-        raise
-    return module
+    return _load_script("build_fmus")
+
+
+def load_build_native():
+    """The module ``build_native`` of the source checkout (it imports ``build_fmus``, loaded
+    first from the same checkout)."""
+    load_build_fmus()
+    return _load_script("build_native")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The FMU build's options (``build_fmus.add_arguments``) and ``--no-ssp``."""
+    """The FMU build's options (``build_fmus.add_arguments``, ``build_native.add_arguments``)
+    and ``--no-ssp``."""
     load_build_fmus().add_arguments(parser)
+    load_build_native().add_arguments(parser)
     parser.add_argument("--no-ssp", action="store_true", help="build the FMUs only, pack no SSP")
 
 
@@ -59,7 +74,7 @@ def run(args) -> int:
     fmus = build_fmus.build_from_args(args)  # prints the table or the failure
     if fmus is None:
         return 1
-    native = build_fmus.build_native_from_args(args)
+    native = load_build_native().build_from_args(args)
     if native is None:
         return 1
     if args.only or args.no_ssp:

@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 import build_fmus
+from child_process import run_script
 
 NAMES = list(build_fmus.FMUS)
 
@@ -294,16 +297,14 @@ def test_build_script_builds_the_fmus_and_both_ssps(built_fmus, tmp_path):
 
 
 def test_build_fmus_does_not_import_the_application(tmp_path):
-    """One import direction: building, validating and documenting FMUs loads no newt_cosim."""
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import build_fmus; "
-            "build_fmus.markdown_tables(); "
-            "build_fmus.build_all(sys.argv[2], only=['RoadProfile']); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'newt_cosim'))")
-    p = subprocess.run([sys.executable, "-c", code, str(build_fmus.HERE), str(tmp_path)],
-                       cwd=tmp_path, env=_env_without_root(), capture_output=True, text=True,
-                       timeout=600)
+    """One import direction: building, validating and documenting FMUs loads no newt_cosim,
+    and not the native build either (``build_native`` imports ``build_fmus``, not back)."""
+    p = run_script(Path(__file__).parent / "build_alone.py", tmp_path, cwd=tmp_path,
+                   env=_env_without_root(), timeout=600)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == "[]"
+    loaded = json.loads(p.stdout.strip().splitlines()[-1])
+    assert loaded["newt_cosim"] == []
+    assert loaded["build_native"] is False
     assert (tmp_path / "fmus" / "RoadProfile.fmu").is_file()
 
 

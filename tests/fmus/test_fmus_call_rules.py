@@ -1,4 +1,4 @@
-"""The PythonFMU set under the FMI 2.0 co-simulation call rules (#16): FMU state saved and
+"""The PythonFMU set under the FMI 2.0 co-simulation call rules: FMU state saved and
 restored exactly in every state, parameters checked against their physics and declared bounds,
 no NaN/Inf with fmi2OK, the work of one doStep bounded, bad step arguments and forbidden calls
 refused, random call sequences; and what only PythonFMU's C++ layer decides.
@@ -12,18 +12,18 @@ from __future__ import annotations
 import json
 import math
 import signal
-import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
 import pytest
 
+from child_process import run_script
 from fmu_helpers import FMICallException, Slave
 
 HERE = Path(__file__).resolve().parent
-DOUBLES = HERE.parent / "doubles"  # fmu_helpers, for the subprocesses
+SEQUENCES = 40             # random call sequences per FMU (long tier)
+SEQUENCES_QUICK = 10       # the same in the default tier
 NAMES = ["QuarterCar", "RigidLongitudinal", "FrontKinematics", "RoadProfile", "TorqueProfile",
          "GyroStabilizer"]
 DBL_MIN = sys.float_info.min
@@ -173,8 +173,8 @@ def test_fmu_state_restores_exactly_in_every_state(extracted_fmus, name, state):
 
 
 def test_state_right_after_instantiation_resets_by_restoring(extracted_fmus):
-    """The issue's case: QuarterCar's fmi2GetFMUstate right after fmi2Instantiate (was
-    fmi2Fatal: no attribute '_h'); restoring it after a run starts over."""
+    """QuarterCar's fmi2GetFMUstate right after fmi2Instantiate, before any physics object
+    exists, is a valid state (not fmi2Fatal); restoring it after a run starts over."""
     s = Slave(extracted_fmus["QuarterCar"], "snap")
     st = s.fmu.getFMUstate()
     s.init(c_w=900.0)
@@ -189,9 +189,9 @@ def test_state_right_after_instantiation_resets_by_restoring(extracted_fmus):
 
 # ------------------------------------------------------------------ parameters, NaN and Inf
 def test_subnormal_gravity_and_mass_fail_initialisation_without_leaking(extracted_fmus):
-    """#16 item 2: g, h_g, m_v = 5e-324 lie inside the old declared min="0.0" and gave NaN/Inf
-    with fmi2OK. Now they are outside the declared min (DBL_MIN), named, and nothing
-    non-finite leaves the FMU."""
+    """g, h_g, m_v = 5e-324 (subnormal: their reciprocals overflow) lie outside the declared
+    min (DBL_MIN, not 0.0): initialisation fails naming them, and nothing non-finite leaves
+    the FMU."""
     for name, param in [("GyroStabilizer", "g"), ("GyroStabilizer", "h_g"),
                         ("QuarterCar", "m_v")]:
         s = Slave(extracted_fmus[name], "tiny").init(**{param: 5e-324})
@@ -276,7 +276,7 @@ def test_outputs_read_in_initialisation_mode_stay_finite(extracted_fmus):
 
 
 def test_finite_outputs_whose_sum_overflows_are_not_refused(extracted_fmus):
-    """#16 item 4a: each output is checked, not their sum (m_v = m_u = 1, F_v = F_u = 1e308)."""
+    """Each output is checked, not their sum (m_v = m_u = 1, F_v = F_u = 1e308)."""
     s = Slave(extracted_fmus["QuarterCar"], "sum").init(m_v=1.0, m_u=1.0)
     s.set(F_v=1e308, F_u=1e308)
     assert _step(s, 1e-3) == "OK", s.log_text()
@@ -287,7 +287,7 @@ def test_finite_outputs_whose_sum_overflows_are_not_refused(extracted_fmus):
 
 
 def test_discarded_step_keeps_the_step_size_of_the_state(extracted_fmus):
-    """#16 item 4b: doStep(1 ms), then a discarded doStep(2 ms): the FMU state still holds
+    """doStep(1 ms), then a discarded doStep(2 ms): the FMU state still holds
     1 ms, so a next step of 1 ms (within 1e-9) reuses its matrices, bit for bit."""
     h_odd = 1e-3 * (1.0 + 1e-12)
     ref = Slave(extracted_fmus["QuarterCar"], "ref").init()
@@ -310,7 +310,7 @@ def test_discarded_step_keeps_the_step_size_of_the_state(extracted_fmus):
 
 # ------------------------------------------------------------------ bounded steps
 def test_lift_off_step_beyond_the_work_bound_is_discarded_at_once(extracted_fmus):
-    """#16 item 3: doStep(0, 1e9) with tyre_lift_off ran for days. It is now discarded before
+    """doStep(0, 1e9) with tyre_lift_off would need days of sub-steps: it is discarded before
     any work, naming the step and the limit; the FMU state is unchanged."""
     ref = Slave(extracted_fmus["QuarterCar"], "ref").init(tyre_lift_off=True)
     ref.set(y_g=-0.05)
@@ -588,283 +588,68 @@ def test_allowed_calls_in_every_state_log_no_error(extracted_fmus, name):
 
 
 # ------------------------------------------------------------------ subprocess runs
-def _run_python(code: str, extracted: dict, timeout: float = 300.0):
-    """Run ``code`` in a fresh interpreter (tests/fmus and tests/doubles on sys.path, ``D`` =
-    the extracted FMUs); it prints one JSON line last. Returns (returncode, parsed JSON or
-    None, stderr)."""
-    prelude = textwrap.dedent(f"""
-        import json, math, os, sys, time
-        sys.path[:0] = [{str(HERE)!r}, {str(DOUBLES)!r}]
-        D = {json.dumps({k: str(v) for k, v in extracted.items()})}
-    """)
-    p = subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)],
-                       capture_output=True, text=True, timeout=timeout, cwd=str(HERE))
+def _result(p) -> tuple:
+    """(returncode, the last JSON line printed or None, stderr) of a finished child."""
     lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
     return p.returncode, (json.loads(lines[-1]) if lines else None), p.stderr
+
+
+def _run_probe(probe: str, extracted: dict, timeout: float = 300.0):
+    """``pythonfmu_probes.PROBE`` in a fresh interpreter on the extracted FMUs."""
+    fmus = json.dumps({k: str(v) for k, v in extracted.items()})
+    return _result(run_script(HERE / "pythonfmu_probes.py", probe, fmus, timeout=timeout,
+                              cwd=HERE))
 
 
 def test_blank_instance_name_is_refused_at_instantiation(extracted_fmus):
     """fmi2Instantiate with a blank instanceName returns NULL (FMI 2.0: non-empty): our
     constructor raises, which PythonFMU turns into a logged fmi2Fatal and a NULL component,
     before any instance exists. The next instantiation works."""
-    rc, out, err = _run_python("""
-        from fmu_helpers import Slave
-        res = {}
-        for name in ("", "   "):
-            try:
-                Slave(D["RoadProfile"], name)
-                res[repr(name)] = "instantiated"
-            except Exception as exc:
-                res[repr(name)] = str(exc)
-        s = Slave(D["RoadProfile"], "after").init()
-        s.step(0.01)
-        res["after"] = s.get("y_g")[0]
-        print(json.dumps(res), flush=True)
-        os._exit(0)
-    """, extracted_fmus)
+    rc, out, err = _run_probe("blank_instance_name", extracted_fmus)
     assert rc == 0, err
     assert out["''"] != "instantiated" and out["'   '"] != "instantiated", out
     assert out["after"] == 0.0
 
 
 def test_null_instance_name_aborts_in_pythonfmu(extracted_fmus):
-    """Documents what only PythonFMU's C++ layer decides (#16 item 4): fmi2Instantiate with a
+    """Documents what only PythonFMU's C++ layer decides: fmi2Instantiate with a
     NULL instanceName builds a std::string from NULL before any of our code runs and aborts
     the host process (SIGABRT). If this test fails, PythonFMU changed: update docs/fmus.md."""
-    rc, out, err = _run_python("""
-        import ctypes, pathlib
-        from fmu_helpers import Slave
-        s = Slave(D["RoadProfile"], "first")  # loads the library, callbacks
-        f = s.fmu
-        print(json.dumps({"calling": True}), flush=True)
-        uri = pathlib.Path(D["RoadProfile"], "resources").as_uri().encode()
-        c = f.fmi2Instantiate(None, 1, f.guid.encode(), uri, ctypes.byref(s._callbacks), 0, 0)
-        print(json.dumps({"returned": bool(c)}), flush=True)
-        os._exit(0)
-    """, extracted_fmus, timeout=120)
+    rc, out, err = _run_probe("null_instance_name", extracted_fmus, timeout=120)
     assert rc == -signal.SIGABRT, (rc, out, err[-500:])
 
 
 def test_pythonfmu_statuses_we_cannot_change(extracted_fmus):
-    """Documents PythonFMU 0.7's C++ decisions (#16 items 2, 5): a ModelExchange instantiation
+    """Documents PythonFMU 0.7's C++ decisions: a ModelExchange instantiation
     of this co-simulation-only FMU is accepted (Python never sees fmuType),
     fmi2GetRealStatus(fmi2LastSuccessfulTime) before any step is NaN with fmi2OK,
     fmi2ExitInitializationMode answers fmi2OK after a failed initialisation (it ignores what
     Python returns and the logged status), and a NULL FMU state is fmi2Fatal."""
-    rc, out, err = _run_python("""
-        import ctypes, pathlib
-        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Real
-        from fmu_helpers import FMICallException, Slave
-        res = {}
-        s = Slave(D["QuarterCar"], "first")
-        f = s.fmu
-        uri = pathlib.Path(D["QuarterCar"], "resources").as_uri().encode()
-        c = f.fmi2Instantiate(b"me", 0, f.guid.encode(), uri, ctypes.byref(s._callbacks), 0, 0)
-        res["model_exchange_component"] = bool(c)
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        s.set(m_v=-1.0)
-        res["exit_status_after_failed_init"] = f.fmi2ExitInitializationMode(f.component)
-        value = fmi2Real()
-        res["last_time_status"] = f.fmi2GetRealStatus(f.component, fmi2LastSuccessfulTime,
-                                                      ctypes.byref(value))
-        res["last_time_is_nan"] = math.isnan(value.value)
-        try:
-            res["null_state_status"] = f.fmi2SetFMUstate(f.component, None)
-        except FMICallException as exc:
-            res["null_state_status"] = exc.status
-        print(json.dumps(res), flush=True)
-        os._exit(0)
-    """, extracted_fmus, timeout=120)
+    rc, out, err = _run_probe("pythonfmu_statuses", extracted_fmus, timeout=120)
     assert rc == 0, err[-2000:]
     assert out == {"model_exchange_component": True, "exit_status_after_failed_init": 0,
                    "last_time_status": 0, "last_time_is_nan": True, "null_state_status": 4}, out
 
 
-RANDOM_DRIVER = r"""
-import random
-from fmu_helpers import Slave, FMICallException
-
-name, seed, n_seq, n_calls = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
-rng = random.Random(seed)
-probe = Slave(D[name], "probe")
-mvars = probe.md.modelVariables
-n_vr = len(mvars)
-computed = {v.valueReference for v in mvars if v.causality in ("output", "calculatedParameter")}
-by_type = {t: [v.valueReference for v in mvars if v.type == t]
-           for t in ("Real", "Integer", "Boolean", "String")}
-settable = {"instantiated": {"parameter", "input"}, "init": {"parameter", "input"},
-            "step": {"input"}, "terminated": set()}
-ODD = [0.0, -0.0, -1.0, 1e-300, 5e-324, 1e300, -1e300, math.nan, math.inf, -math.inf]
-stats = {"calls": 0, "max_call_s": 0.0, "slowest": "", "fatal": [], "nan_ok": [],
-         "unrefused": [], "sequences": 0, "ok_steps": 0, "refused": 0}
-ALL_OPS = ["setup", "enter", "exit", "step", "get", "set", "getstate", "setstate", "serialize",
-           "terminate", "reset"]
-# mostly what a host would call next in each state; any call now and then
-LIKELY = {"instantiated": ["setup", "set", "enter", "getstate"],
-          "init": ["set", "get", "exit", "exit", "getstate"],
-          "step": ["step"] * 6 + ["get", "get", "set", "getstate", "setstate", "serialize",
-                                  "terminate"],
-          "terminated": ["get", "getstate", "setstate", "reset"]}
-
-def value_for(vr, vtype):
-    # mostly a plausible value (near the start value), sometimes an odd one
-    v = mvars[vr] if vr < n_vr else None
-    start = v.start if v is not None and v.type == vtype else None
-    if vtype == "Real":
-        if rng.random() < 0.03:
-            return rng.choice(ODD)
-        base = float(start) if start not in (None, "") else 0.0
-        return base * rng.uniform(0.8, 1.2) + rng.uniform(-0.05, 0.05)
-    if vtype == "Integer":
-        return rng.randint(-3, 3)
-    if vtype == "Boolean":
-        return rng.random() < 0.5
-    return start if start is not None and rng.random() < 0.8 else rng.choice(["", "bump", "x"])
-
-def vrs_of(vtype, mode, setting):
-    good = [vr for vr in by_type[vtype]
-            if not setting or mvars[vr].causality in settable[mode]]
-    out = []
-    for _ in range(rng.randint(1, 3)):
-        r = rng.random()
-        if r < 0.9 and good:
-            out.append(rng.choice(good))
-        elif r < 0.95:
-            out.append(rng.randrange(n_vr))  # maybe another type or causality
-        else:
-            out.append(rng.choice([n_vr, n_vr + 7, 2 ** 32 - 1, 2 ** 31]))
-    return out
-
-def allowed_vr(vr, vtype, mode, setting):
-    if vr >= n_vr or mvars[vr].type != vtype:
-        return False
-    return not setting or mvars[vr].causality in settable[mode]
-
-for k in range(n_seq):
-    s = Slave(D[name], f"seq{k}")
-    f = s.fmu
-    mode, t, pool = "instantiated", 0.0, []
-    for i in range(n_calls):
-        op = rng.choice(ALL_OPS if rng.random() < 0.15 else LIKELY[mode])
-        expect_refusal = False
-        n_msg = len(s.messages)
-        t0 = time.perf_counter()
-        label = op
-        try:
-            if op == "setup":
-                start = rng.choice([0.0, 1.0]) if rng.random() < 0.9 else math.nan
-                stop = rng.choice([None, start + 10.0]) if rng.random() < 0.9 else rng.choice(
-                    [start - 1.0, math.inf, start])
-                label = f"setup({start}, {stop})"
-                expect_refusal = mode != "instantiated" or not math.isfinite(start) or (
-                    stop is not None and not (math.isfinite(stop) and stop >= start))
-                f.setupExperiment(startTime=start, stopTime=stop)
-                if not expect_refusal:
-                    t = start
-            elif op == "enter":
-                expect_refusal = mode != "instantiated"
-                f.enterInitializationMode()
-                mode = "init" if mode == "instantiated" else mode
-            elif op == "exit":
-                expect_refusal = mode != "init"
-                f.exitInitializationMode()
-                mode = "step" if mode == "init" else mode
-            elif op == "step":
-                h = rng.uniform(1e-4, 0.05) if rng.random() < 0.9 else rng.choice(
-                    [0.0, -0.01, math.nan, math.inf, 1e9, 5e-324, 100.0])
-                label = f"doStep({t}, {h})"
-                expect_refusal = mode != "step" or not (0.0 < h < math.inf)
-                status = f.fmi2DoStep(f.component, t, h, 1)
-                if status == 0:
-                    t += h
-                    stats["ok_steps"] += 1
-            elif op == "get":
-                vtype = rng.choice([t for t in by_type if by_type[t]] if rng.random() < 0.9
-                                   else list(by_type))
-                vrs = vrs_of(vtype, mode, False)
-                label = f"get{vtype}({vrs})"
-                expect_refusal = mode == "instantiated" or not all(
-                    allowed_vr(vr, vtype, mode, False) for vr in vrs)
-                values = getattr(f, f"get{vtype}")(vrs)
-                if vtype == "Real" and not all(math.isfinite(v) for vr, v in zip(vrs, values)
-                                               if vr in computed):
-                    stats["nan_ok"].append(f"{label} -> {values}")
-            elif op == "set":
-                usable = [t for t in by_type if any(mvars[vr].causality in settable[mode]
-                                                    for vr in by_type[t])]
-                vtype = rng.choice(usable if usable and rng.random() < 0.9 else list(by_type))
-                vrs = vrs_of(vtype, mode, True)
-                values = [value_for(vr, vtype) for vr in vrs]
-                label = f"set{vtype}({vrs}, {values})"
-                expect_refusal = not all(allowed_vr(vr, vtype, mode, True) for vr in vrs)
-                getattr(f, f"set{vtype}")(vrs, values)
-            elif op == "getstate":
-                pool.append((f.getFMUstate(), mode, t))
-            elif op == "setstate" and pool:
-                st, mode, t = rng.choice(pool)
-                f.setFMUstate(st)
-            elif op == "serialize" and pool:
-                st, st_mode, st_t = rng.choice(pool)
-                data = bytes(f.serializeFMUstate(st))
-                choice = rng.random()
-                if choice < 0.2:
-                    data = data[: len(data) // 2]  # truncated: refused when set
-                    st_mode = None
-                elif choice < 0.3:
-                    data = b""
-                    st_mode = None
-                new = f.deSerializeFMUstate(data)
-                if st_mode is None:
-                    expect_refusal = True
-                    f.setFMUstate(new)
-                    f.freeFMUstate(new)
-                else:
-                    pool.append((new, st_mode, st_t))
-            elif op == "terminate":
-                expect_refusal = mode != "step"
-                f.terminate()
-                mode = "terminated" if mode == "step" else mode
-            elif op == "reset":
-                f.reset()
-                mode, t = "instantiated", 0.0
-        except FMICallException as exc:
-            if "fatal" in str(exc).lower():
-                stats["fatal"].append(label)
-        took = time.perf_counter() - t0
-        stats["calls"] += 1
-        if took > stats["max_call_s"]:
-            stats["max_call_s"], stats["slowest"] = took, label
-        new_msgs = s.messages[n_msg:]
-        if any(st == "FATAL" for st, _, _ in new_msgs):
-            stats["fatal"].append(label)
-        if expect_refusal:
-            stats["refused"] += 1
-            if not any(st == "ERROR" for st, _, _ in new_msgs):
-                stats["unrefused"].append(f"{label} in {mode}")
-    for st, _, _ in pool:
-        f.freeFMUstate(st)
-    if mode == "step":
-        f.terminate()
-    f.fmi2FreeInstance(f.component)
-    stats["sequences"] += 1
-print(json.dumps(stats), flush=True)
-os._exit(0)
-"""
 
 
+@pytest.mark.parametrize("n_seq", [SEQUENCES_QUICK,
+                                   pytest.param(SEQUENCES, marks=pytest.mark.long)])
 @pytest.mark.parametrize("name", NAMES)
-def test_random_call_sequences(extracted_fmus, name):
+def test_random_call_sequences(extracted_fmus, name, n_seq):
     """Random call sequences as a loose host would make them (odd steps, values, references,
-    states, garbage serializations, resets), in a subprocess: no crash, no call longer than
-    a few seconds, no fmi2Fatal, no NaN/Inf read with fmi2OK, and every call the state table
-    or the variable declarations forbid logged as an error."""
-    n_seq, n_calls = 40, 100
-    code = "sys.argv[1:] = " + repr([name, "16", str(n_seq), str(n_calls)]) + "\n" + RANDOM_DRIVER
-    rc, out, err = _run_python(code, extracted_fmus, timeout=600)
+    states, garbage serializations, resets), in a subprocess (``call_rules_driver.py``): no
+    crash, no call longer than a few seconds, no fmi2Fatal, no NaN/Inf read with fmi2OK, and
+    every call the state table or the variable declarations forbid logged as an error.
+    SEQUENCES_QUICK sequences in the default tier, SEQUENCES in the long tier."""
+    n_calls = 100
+    rc, out, err = _result(run_script(HERE / "call_rules_driver.py", extracted_fmus[name], name,
+                                      16, n_seq, n_calls, timeout=600, cwd=HERE))
     assert rc == 0 and out is not None, err[-3000:]
     assert out["sequences"] == n_seq and out["calls"] == n_seq * n_calls
-    assert out["ok_steps"] > 50 and out["refused"] > 100, out  # both paths exercised
+    # both paths exercised (per SEQUENCES sequences: more than 50 good steps, 100 refusals)
+    assert out["ok_steps"] > 50 * n_seq / SEQUENCES and out["refused"] > 100 * n_seq / SEQUENCES, \
+        out
     assert out["fatal"] == [], out["fatal"][:5]
     assert out["nan_ok"] == [], out["nan_ok"][:5]
     assert out["unrefused"] == [], out["unrefused"][:5]

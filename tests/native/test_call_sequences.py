@@ -1,4 +1,4 @@
-"""Random FMI 2.0 call sequences against every FMU of a set (#16, #13 item 2).
+"""Random FMI 2.0 call sequences against every FMU of a set.
 
 Hypothesis draws sequences of CALLS calls (instantiate, setup, enter/exit initialisation,
 doStep with odd steps, get/set of every type with valid and invalid value references,
@@ -7,7 +7,7 @@ worker process executes each through ``fmpy.fmi2.FMU2Slave``'s low-level ``fmi2*
 that an abort fails the test instead of the session. The worker mirrors the FMI 2.0
 co-simulation state machine to tell an allowed call from a forbidden one, and checks:
 
-* ``basic`` (what issue #16 asks of every set): no crash, every call returns within
+* ``basic`` (what every set must do): no crash, every call returns within
   CALL_LIMIT s, no fmi2Fatal for a call the state table allows, no NaN or Inf with fmi2OK
   (fmi2GetRealStatus; fmi2GetReal, but for a variable the host itself set to NaN or Inf and
   that fmi2SetReal accepted: the FMU refuses such values at fmi2ExitInitializationMode or
@@ -18,7 +18,8 @@ co-simulation state machine to tell an allowed call from a forbidden one, and ch
   fmi2Error, valid getters and life-cycle calls are fmi2OK, and fmi2Instantiate returns NULL
   for a NULL or blank instance name, a wrong GUID or fmi2ModelExchange.
 
-Only the native set runs now; the PythonFMU set joins by adding it to SETS (issue #16).
+Only the native set runs now; the PythonFMU set joins by adding it to SETS. The default tier
+draws QUICK_EXAMPLES sequences per FMU, the long tier (``-m long``) EXAMPLES more.
 """
 
 from __future__ import annotations
@@ -59,13 +60,14 @@ from hypothesis import strategies as st
 
 CALLS = 200
 CALL_LIMIT = 5.0           # s per call
-EXAMPLES = int(os.environ.get("NEWT_CALL_SEQUENCES", "100"))  # sequences per FMU
+EXAMPLES = int(os.environ.get("NEWT_CALL_SEQUENCES", "100"))  # sequences per FMU, long tier
+QUICK_EXAMPLES = 10        # sequences per FMU, default tier
 
 # set -> (session fixture with {name: .fmu}, oracle, NULL instance name / resource location
 # drawn for fmi2Instantiate)
 SETS = {"native": ("native_fmus", "strict", True)}
 # the PythonFMU set: "python": ("python_fmus", "basic", False) (a NULL instance name or
-# resource location aborts PythonFMU 0.7's C++ layer before our code runs: #16 item 4, and
+# resource location aborts PythonFMU 0.7's C++ layer before our code runs, and
 # std::logic_error "basic_string::_M_construct null not valid"). Not enabled yet: a NULL FMU
 # state is fmi2Fatal in PythonFMU's C++ layer too (docs/fmus.md), which the basic oracle would
 # have to exempt; tests/fmus/test_fmus_call_rules.py drives that set with its own sequences.
@@ -81,8 +83,8 @@ ALLOWED = {"setup": {INST}, "enter": {INST}, "exit": {INIT}, "step": {STEP},
            "boot": ANY, "legal": ANY}   # composites: each FMI call judged on its own
 OK, WARNING, DISCARD, ERR, FATAL = range(5)
 TYPES = ("Real", "Integer", "Boolean", "String")
-# 1e9 s is test_a_huge_step_returns_within_seconds's (QuarterCar's lift-off sub-steps are
-# unbounded in both twins until #16 item 3): here it would hang a sequence now and then
+# 1e9 s is test_a_huge_step_returns_within_seconds's (a bound on one step's lift-off work is
+# what that test checks): here it would only slow the sequences down
 STEPS = [1e-3, 1e-3, 1e-3, 3.7e-4, 0.0123, 0.5, 1.0, 100.0, 1e4, 5e-324, 0.0, -1e-3,
          math.nan, math.inf]
 REALS = [math.nan, math.inf, -math.inf, 0.0, -1.0, 1e300, 5e-324, -0.0]
@@ -621,9 +623,10 @@ def workers():
         w.close()
 
 
-@pytest.mark.slow
+@pytest.mark.parametrize("examples", [QUICK_EXAMPLES,
+                                      pytest.param(EXAMPLES, marks=pytest.mark.long)])
 @pytest.mark.parametrize("fmu_set,name", _cases())
-def test_random_call_sequences(fmu_set, name, request, workers, tmp_path_factory):
+def test_random_call_sequences(fmu_set, name, examples, request, workers, tmp_path_factory):
     fixture, oracle, null_args = SETS[fmu_set]
     fmus = request.getfixturevalue(fixture)
     if name not in fmus:
@@ -636,7 +639,7 @@ def test_random_call_sequences(fmu_set, name, request, workers, tmp_path_factory
     # no shrinking unless asked (NEWT_SHRINK=1): a violation names its call already, and
     # shrinking a 200-call sequence takes minutes
     phases = [p for p in Phase if p != Phase.shrink or os.environ.get("NEWT_SHRINK")]
-    @settings(max_examples=EXAMPLES, deadline=None, database=None, phases=phases,
+    @settings(max_examples=examples, deadline=None, database=None, phases=phases,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(ops=_sequence_strategy(md, null_args))
     def check(ops):
@@ -650,7 +653,7 @@ def test_random_call_sequences(fmu_set, name, request, workers, tmp_path_factory
     check()
     steps = {k.split()[-1]: n for k, n in tally.items() if k.startswith(f"step {STEP} ")}
     share = {st_: sum(n for k, n in tally.items() if k.split()[1] == st_) for st_ in sorted(seen)}
-    print(f"{fmu_set} {name}: {EXAMPLES} sequences, {calls[0]} FMI calls, states visited "
+    print(f"{fmu_set} {name}: {examples} sequences, {calls[0]} FMI calls, states visited "
           f"{sorted(seen)}, calls per state {share}, doStep in stepComplete by status {steps}, "
           f"slowest call "
           f"{slowest[0]}")

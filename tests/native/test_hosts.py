@@ -1,12 +1,14 @@
-"""The native FMUs in a plain C host (#13 items 5a, 5b, 9): no Python in the process.
+"""The native FMUs in a plain C host: no Python in the process.
 
 ``hosts/c_host.c`` loads an FMU the way Simulink, Dymola, OMSimulator or a C++ master do
 (dlopen/LoadLibrary, the standard's callbacks), steps it 1000 times with inputs, reads every
 output, terminates, frees and unloads it, and fails if a libpython is mapped into the process.
-Here: each native FMU in 200 consecutive processes (bit-identical results every time, equal to
+Here: each native FMU in consecutive processes (bit-identical results every time, equal to
 the same calls through FMPy), all of them in one process, under valgrind (no leak, no invalid
 access), the win64 DLLs in the same host cross-compiled with mingw-w64 under wine, and memory
-(RSS flat over 10 000 instantiate/free cycles; bytes per instance). The helpers here are also
+(RSS flat over instantiate/free cycles; bytes per instance). The default tier runs a few
+processes per FMU, valgrind on one FMU and fewer cycles; the long tier (``-m long``) runs 200
+processes per FMU, valgrind on every FMU, wine, and 10 000 cycles. The helpers here are also
 used by the other ``test_hosts_*`` modules.
 """
 
@@ -26,8 +28,11 @@ HOSTS = Path(__file__).resolve().parent / "hosts"
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2"]
 MINGW = "x86_64-w64-mingw32-gcc"
 STEPS, H = 1000, 1e-3
-PROCESSES = 200            # consecutive C host processes per native FMU
-CYCLES = 10_000            # instantiate/free cycles per FMU in one process
+PROCESSES = 200            # consecutive C host processes per native FMU (long tier)
+QUICK_PROCESSES = 3        # the same in the default tier
+CYCLES = 10_000            # instantiate/free cycles per FMU in one process (long tier)
+QUICK_CYCLES = 1_000       # the same in the default tier
+VALGRIND_QUICK = "HalfVehicleBody"  # the default tier's valgrind run: the largest model
 HELD = 1000                # instances held at once for the per-instance figure
 
 # Inputs the host drives, BASE + AMP sin(2 pi t) (others stay at their start values): inside
@@ -214,21 +219,23 @@ def test_the_c_host_refuses_a_process_with_python(c_host, host_fmus, tmp_path):
     assert "libpython is mapped" in proc.stderr
 
 
-@pytest.mark.slow
-def test_200_consecutive_processes_per_fmu_without_a_crash(c_host, host_fmus, host_results):
-    """PROCESSES processes per FMU one after the other, each 1000 steps: exit 0 every time and
-    bit-identical outputs (an uninitialised read or a stale global would show)."""
+@pytest.mark.parametrize("processes", [
+    QUICK_PROCESSES, pytest.param(PROCESSES, marks=pytest.mark.long)])
+def test_consecutive_processes_per_fmu_without_a_crash(c_host, host_fmus, host_results,
+                                                       processes):
+    """``processes`` processes per FMU one after the other, each 1000 steps: exit 0 every time
+    and bit-identical outputs (an uninitialised read or a stale global would show)."""
     crashes = {}
     for name, spec in host_fmus.items():
         args = spec.args()
         bad = []
-        for _ in range(PROCESSES):
+        for _ in range(processes):
             proc = run_host(c_host, args)
             if proc.returncode != 0 or parse_outputs(proc.stdout) != host_results[name]:
                 bad.append((proc.returncode, proc.stderr[-300:]))
         crashes[name] = len(bad)
         assert not bad, (name, bad[:3])
-    print(f"C host, {PROCESSES} processes per FMU, failures:", crashes)
+    print(f"C host, {processes} processes per FMU, failures:", crashes)
 
 
 def test_all_native_fmus_in_one_c_process(c_host, host_fmus, host_results):
@@ -249,13 +256,17 @@ VALGRIND = ["valgrind", "--leak-check=full", "--show-leak-kinds=definite,indirec
             "--track-fds=no", "-q"]
 
 
-@pytest.mark.slow
-def test_valgrind_no_leak_no_invalid_access(c_host, host_fmus, host_results):
+@pytest.mark.parametrize("which", ["one", pytest.param("all", marks=pytest.mark.long)])
+def test_valgrind_no_leak_no_invalid_access(c_host, host_fmus, host_results, which):
     """One process per FMU under memcheck (two instances, 1000 steps, freed, unloaded):
-    no definite/indirect/possible leak, no invalid read/write, results unchanged."""
+    no definite/indirect/possible leak, no invalid read/write, results unchanged. The default
+    tier checks VALGRIND_QUICK, the long tier every FMU."""
     if not shutil.which("valgrind"):
         pytest.skip("valgrind not installed (apt-get install valgrind)")
-    for name, spec in host_fmus.items():
+    quick = VALGRIND_QUICK if VALGRIND_QUICK in host_fmus else sorted(host_fmus)[0]
+    names = [quick] if which == "one" else sorted(host_fmus)
+    for name in names:
+        spec = host_fmus[name]
         proc = run_host(c_host, spec.args() + ["-k", "2"], timeout=600, prefix=VALGRIND)
         assert proc.returncode == 0, f"{name}: exit {proc.returncode}\n{proc.stderr[-3000:]}"
         assert "Invalid" not in proc.stderr and "lost" not in proc.stderr, proc.stderr[-3000:]
@@ -286,7 +297,7 @@ def wine_host(tmp_path_factory):
     return wine, exe, env
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_win64_dlls_step_in_the_c_host_under_wine(wine_host, host_fmus, host_results):
     """The win64 DLL of every native FMU in the mingw-w64 build of the same host, run by
     Debian's wine: exit 0, and the outputs agree with the linux64 build to 1e-12 (relative to
@@ -318,14 +329,14 @@ def _fields(stdout: str, key: str) -> list[float]:
     return [float(x) for x in line.split()[2::2]]
 
 
-@pytest.mark.slow
-def test_rss_flat_over_10000_instantiate_free_cycles(c_host, host_fmus):
-    """CYCLES x (instantiate, initialise, 10 steps, terminate, free) per FMU in one process:
-    the heap in use is back where it was after the first tenth (not a byte more), the RSS
-    grows by less than 1 MiB (allocator noise); bytes per held instance are reported."""
+@pytest.mark.parametrize("cycles", [QUICK_CYCLES, pytest.param(CYCLES, marks=pytest.mark.long)])
+def test_rss_flat_over_instantiate_free_cycles(c_host, host_fmus, cycles):
+    """``cycles`` x (instantiate, initialise, 10 steps, terminate, free) per FMU in one
+    process: the heap in use is back where it was after the first tenth (not a byte more), the
+    RSS grows by less than 1 MiB (allocator noise); bytes per held instance are reported."""
     figures = {}
     for name, spec in host_fmus.items():
-        proc = run_host(c_host, spec.args() + ["-c", str(CYCLES)], timeout=600)
+        proc = run_host(c_host, spec.args() + ["-c", str(cycles)], timeout=600)
         assert proc.returncode == 0, f"{name}\n{proc.stderr[-2000:]}"
         rss0, rss1 = _fields(proc.stdout, "rss_kb")
         heap0, heap1 = _fields(proc.stdout, "heap_bytes")

@@ -1,13 +1,13 @@
-"""The native set in other masters (#13 items 5c, 5d, 5e).
+"""The native set in other masters.
 
 (c) ``fmpy.simulate_fmu`` on every native FMU in one Python process, then a normal interpreter
-exit (no ``os._exit``): 100 processes, 0 crashes (the PythonFMU set's exit teardown is the
-reason for this test: docs/native_hosts.md). (d) libcosim runs the native SSP, packed with
-``newt_cosim.ssp.pack.pack_ssp``, with no value set through its API: every Real output equals
-our master's run of the same SSP within 1e-9 of the signal's range; so does the native
-half-vehicle SSP (issue #15, ``newt_cosim.ssp.half.pack``). (e) FMPy's ``simulate_ssp``
-runs it with the two shims of ``newt_cosim.bench.runners.fmpy_shims`` (both still needed:
-checked here) and agrees with our master within 1e-9 of range.
+exit (no ``os._exit``): 100 processes in the long tier, 2 in the default tier, 0 crashes (the
+PythonFMU set's exit teardown is the reason for this test: docs/native_hosts.md). (d) libcosim
+runs the native SSP, packed with ``newt_cosim.ssp.pack.pack_ssp``, with no value set through
+its API: every Real output equals our master's run of the same SSP within 1e-9 of the signal's
+range; so does the native half-vehicle SSP (``newt_cosim.ssp.half.pack``). (e) FMPy's
+``simulate_ssp`` runs it with the two shims of ``newt_cosim.bench.runners.fmpy_shims`` (both
+still needed: checked here) and agrees with our master within 1e-9 of range.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 
 H = 1e-3
-EXIT_RUNS = 100
+EXIT_RUNS = 100            # long tier
+QUICK_EXIT_RUNS = 2        # default tier
 EXIT_SCRIPT = textwrap.dedent("""
     import sys
     import fmpy
@@ -79,9 +80,10 @@ def _agreement(ours, theirs: dict, what: str, rel=1e-9) -> dict:
 
 # --------------------------------------------------------------------------- (c) FMPy + exit
 
-@pytest.mark.slow
-def test_fmpy_simulate_fmu_on_all_native_fmus_then_a_normal_exit(native_fmus):
-    """EXIT_RUNS processes (two at a time), each simulating every native FMU in turn for
+@pytest.mark.parametrize("runs", [QUICK_EXIT_RUNS,
+                                  pytest.param(EXIT_RUNS, marks=pytest.mark.long)])
+def test_fmpy_simulate_fmu_on_all_native_fmus_then_a_normal_exit(native_fmus, runs):
+    """``runs`` processes (two at a time), each simulating every native FMU in turn for
     1 s at 1 ms and ending with a normal interpreter exit: exit 0 every time, nothing on
     stderr about the heap."""
     paths = [str(p) for p in native_fmus.values()]
@@ -92,12 +94,12 @@ def test_fmpy_simulate_fmu_on_all_native_fmus_then_a_normal_exit(native_fmus):
         return proc.returncode, proc.stdout.strip(), proc.stderr[-500:]
 
     with ThreadPoolExecutor(2) as pool:
-        runs = list(pool.map(one, range(EXIT_RUNS)))
-    bad = [r for r in runs if r[0] != 0 or r[1] != f"simulated {len(paths)}"]
+        results = list(pool.map(one, range(runs)))
+    bad = [r for r in results if r[0] != 0 or r[1] != f"simulated {len(paths)}"]
     print(f"fmpy.simulate_fmu on {len(paths)} native FMUs + normal exit: "
-          f"{len(bad)} of {EXIT_RUNS} processes failed")
+          f"{len(bad)} of {runs} processes failed")
     assert not bad, bad[:3]
-    assert not any("corrupted" in r[2] or "free()" in r[2] for r in runs)
+    assert not any("corrupted" in r[2] or "free()" in r[2] for r in results)
 
 
 # --------------------------------------------------------------------------- (d) libcosim
@@ -144,7 +146,7 @@ def test_libcosim_runs_the_native_ssp_as_our_master(native_ssp, ours_native):
 
 
 def test_libcosim_runs_the_native_half_vehicle_ssp_as_our_master(native_fmus, tmp_path_factory):
-    """NewtHalfVehicle over the native twins (issue #15), its DefaultExperiment at 1 ms: every
+    """NewtHalfVehicle over the native twins, its DefaultExperiment at 1 ms: every
     Real output of every component within 1e-9 of its range under libcosim and our master."""
     from newt_cosim.ssp import half
     from orchestrator import simulate

@@ -65,11 +65,11 @@ def test_every_pythonfmu_fmu_exits_cleanly_from_the_c_host(pythonfmu_runs):
     assert not failed
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fmpy_two_pythonfmu_fmus_no_invalid_access_at_exit(python_fmus):
-    """The issue's script under valgrind: fmpy.simulate_fmu on QuarterCar then
-    RigidLongitudinal, normal exit. Without the guard memcheck reports the read-modify-write
-    of the freed PyState block in finalizePythonInterpreter in every run."""
+    """Under valgrind (memcheck on a whole Python process: the long tier), fmpy.simulate_fmu on
+    QuarterCar then RigidLongitudinal, normal exit. Without the guard memcheck reports the
+    read-modify-write of the freed PyState block in finalizePythonInterpreter in every run."""
     if not shutil.which("valgrind"):
         pytest.skip("valgrind not installed (apt-get install valgrind)")
     script = ("import fmpy, sys\n"

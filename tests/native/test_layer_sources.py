@@ -1,5 +1,6 @@
 """sources/ is enough: FMPy compiles each native FMU from its sources/ (CMake, as an importer on
-another platform would) and the rebuilt binary simulates like the shipped one."""
+another platform would) and the rebuilt binary simulates like the shipped one. One FMU in the
+default tier, every FMU in the long tier."""
 
 from __future__ import annotations
 
@@ -10,15 +11,21 @@ import pytest
 from fmpy import simulate_fmu
 from layer_util import extract
 
-pytestmark = [pytest.mark.slow,  # one CMake build per FMU: ~15 s each on 2 cores
-              pytest.mark.skipif(shutil.which("cmake") is None,
-                                 reason="cmake not installed (fmpy.build needs it)")]
+pytestmark = pytest.mark.skipif(shutil.which("cmake") is None,
+                                reason="cmake not installed (fmpy.build needs it)")
+
+# the default tier rebuilds one FMU (a CMake configure and build each), the long tier all
+QUICK = "TorqueProfile"
 
 
-def test_each_native_fmu_builds_from_its_sources_and_simulates(native_fmus, tmp_path):
+@pytest.mark.parametrize("which", ["one", pytest.param("all", marks=pytest.mark.long)])
+def test_each_native_fmu_builds_from_its_sources_and_simulates(native_fmus, tmp_path, which):
     from fmpy.build import build_platform_binary
 
-    for name, path in native_fmus.items():
+    names = [QUICK if QUICK in native_fmus else sorted(native_fmus)[0]] if which == "one" \
+        else sorted(native_fmus)
+    for name in names:
+        path = native_fmus[name]
         shipped = extract(path, tmp_path / name / "shipped")
         rebuilt = extract(path, tmp_path / name / "rebuilt")
         so = rebuilt / "binaries" / "linux64" / f"{name}.so"

@@ -1,12 +1,12 @@
 """The whole default scenario over the native set against the same run over the PythonFMU set.
 
-#13 item 4: the 30 s default scenario (thesis manoeuvre with the pothole, 1 ms, Jacobi) of
+The 30 s default scenario (thesis manoeuvre with the pothole, 1 ms, Jacobi) of
 ``NewtFrontSuspension.ssp`` co-simulated by our master with the native twins must equal the
 PythonFMU run within 1e-9 of each recorded signal's range, and so under Gauss-Seidel with
-extrapolation 2. Both SSPs are packed here from the same SSD (``newt_cosim.ssp.pack``), so the
-only difference between the two runs is the set of FMU binaries. The same for the half-vehicle
-variant (issue #15: ``NewtHalfVehicle.ssp`` against ``NewtHalfVehicle-native.ssp``, packed by
-``newt_cosim.ssp.half``).
+extrapolation 2 (the long tier). Both SSPs are packed here from the same SSD
+(``newt_cosim.ssp.pack``), so the only difference between the two runs is the set of FMU
+binaries. The same for the half-vehicle variant (``NewtHalfVehicle.ssp`` against
+``NewtHalfVehicle-native.ssp``, packed by ``newt_cosim.ssp.half``).
 """
 
 from __future__ import annotations
@@ -17,8 +17,6 @@ from fmpy import read_model_description
 
 from newt_cosim.ssp import generate, half, pack
 from orchestrator import simulate
-
-pytestmark = pytest.mark.slow
 
 TOL = 1e-9  # of each signal's range over the run
 
@@ -43,13 +41,15 @@ def _outputs(native_fmus, components) -> set[str]:
             if v.causality == "output"}
 
 
-@pytest.mark.parametrize("algorithm, extrapolation", [("jacobi", 0), ("gauss-seidel", 2)])
+@pytest.mark.parametrize("algorithm, extrapolation", [
+    ("jacobi", 0), pytest.param("gauss-seidel", 2, marks=pytest.mark.long)])
 def test_default_scenario_native_equals_pythonfmu(ssps, native_fmus, algorithm, extrapolation):
     outputs = _outputs(native_fmus, {c: c for c in generate.COMPONENTS})
     _compare("NewtFrontSuspension", ssps, outputs, algorithm, extrapolation)
 
 
-@pytest.mark.parametrize("algorithm, extrapolation", [("jacobi", 0), ("gauss-seidel", 2)])
+@pytest.mark.parametrize("algorithm, extrapolation", [
+    ("jacobi", 0), pytest.param("gauss-seidel", 2, marks=pytest.mark.long)])
 def test_half_vehicle_native_equals_pythonfmu(half_ssps, native_fmus, algorithm, extrapolation):
     outputs = _outputs(native_fmus, {c: cls.__name__ for c, cls in half.CLASSES.items()})
     _compare("NewtHalfVehicle", half_ssps, outputs, algorithm, extrapolation)
