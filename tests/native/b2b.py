@@ -12,15 +12,13 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: fmu_helpers
-from fmu_helpers import FMICallException, Slave, extract_fmu  # noqa: E402
+from fmu_helpers import FMICallException, Slave, extract_fmu
 
-TOLERANCE = 1e-10  # of each signal's range (issue #13)
+TOLERANCE = 1e-10  # of each signal's range
 
 _UNZIPPED: dict[str, Path] = {}
 _DEFAULT: dict[str, dict] = {}

@@ -1,7 +1,7 @@
 """Raw FMI 2.0 access to a native FMU (ctypes, every status returned, nothing raised) and the
 LayerProbe test model of the native layer. Also a script: ``python layer_util.py table DIR``
 prints the calls x states table as JSON (run in a subprocess, so a crash fails a test instead
-of the session)."""
+of the session); ``run_isolated`` runs a case of ``layer_isolated.py`` the same way."""
 
 from __future__ import annotations
 
@@ -11,13 +11,7 @@ import sys
 import zipfile
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent.parent
-for p in (ROOT, ROOT / "fmus_src"):
-    if str(p) not in sys.path:
-        sys.path.insert(0, str(p))
-
-from fmpy.fmi2 import (  # noqa: E402
+from fmpy.fmi2 import (
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
@@ -25,7 +19,9 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2StepFinishedTYPE,
 )
 
-from newt_fmu_base import NewtFmuBase, cparam, inp, out, param  # noqa: E402
+from newt_fmu_base import NewtFmuBase, cparam, inp, out, param
+
+HERE = Path(__file__).resolve().parent
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 CS, ME = 1, 0
@@ -469,15 +465,12 @@ def init_messages(fmu_dir: Path, params: dict) -> list[tuple[int, str]]:
     return col.messages + [(status, "")]
 
 
-def run_isolated(fmu_dir: Path, code: str, timeout: float = 120) -> object:
-    """Run ``code`` in a fresh interpreter with ``raw = Raw(fmu_dir)`` and the names of this
-    module; return its ``result`` (JSON). A crash or a hang fails the calling test."""
-    import subprocess
+def run_isolated(fmu_dir: Path, case: str, timeout: float = 120) -> object:
+    """Run ``layer_isolated.CASE`` on ``Raw(fmu_dir)`` in a fresh interpreter; return its result
+    (JSON). A crash or a hang fails the calling test."""
+    from child_process import run_script
 
-    script = (f"import json, sys\nsys.path.insert(0, {str(HERE)!r})\nfrom layer_util import *\n"
-              f"raw = Raw({str(fmu_dir)!r})\n{code}\nprint('RESULT=' + json.dumps(result))\n")
-    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         timeout=timeout)
+    run = run_script(HERE / "layer_isolated.py", case, fmu_dir, timeout=timeout)
     assert run.returncode == 0, f"exit {run.returncode}:\n{run.stdout[-2000:]}{run.stderr[-3000:]}"
     line = [x for x in run.stdout.splitlines() if x.startswith("RESULT=")][-1]
     return json.loads(line[len("RESULT="):])

@@ -58,6 +58,8 @@ from fmpy.fmi2 import (
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
+from child_process import child_env
+
 CALLS = 200
 CALL_LIMIT = 5.0           # s per call
 EXAMPLES = int(os.environ.get("NEWT_CALL_SEQUENCES", "100"))  # sequences per FMU, long tier
@@ -106,7 +108,7 @@ class Worker:
         if self.proc is None or self.proc.poll() is not None:
             self.proc = subprocess.Popen(self.args, stdin=subprocess.PIPE,
                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                         text=True)
+                                         text=True, env=child_env(Path(__file__).parent))
         self.proc.stdin.write(json.dumps(ops) + "\n")
         self.proc.stdin.flush()
         line = _readline(self.proc, timeout=timeout)
@@ -605,9 +607,6 @@ def _sequence_strategy(md, null_args: bool):
 # --------------------------------------------------------------------------- the test
 
 def _cases():
-    root = str(Path(__file__).resolve().parents[2])
-    if root not in sys.path:   # also imported by the worker, outside pytest
-        sys.path.insert(0, root)
     import build_fmus
     import build_native
 

@@ -13,9 +13,6 @@ still needed: checked here) and agrees with our master within 1e-9 of range.
 from __future__ import annotations
 
 import ast
-import subprocess
-import sys
-import textwrap
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -23,17 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from child_process import run_script
+
 H = 1e-3
 EXIT_RUNS = 100            # long tier
 QUICK_EXIT_RUNS = 2        # default tier
-EXIT_SCRIPT = textwrap.dedent("""
-    import sys
-    import fmpy
-    for path in sys.argv[1:]:
-        result = fmpy.simulate_fmu(path, stop_time=1.0, output_interval=1e-3)
-        assert len(result) == 1001, (path, len(result))
-    print("simulated", len(sys.argv) - 1)
-""")
+HERE = Path(__file__).resolve().parent
 
 
 @pytest.fixture(scope="module")
@@ -89,8 +81,7 @@ def test_fmpy_simulate_fmu_on_all_native_fmus_then_a_normal_exit(native_fmus, ru
     paths = [str(p) for p in native_fmus.values()]
 
     def one(_):
-        proc = subprocess.run([sys.executable, "-c", EXIT_SCRIPT, *paths], capture_output=True,
-                              text=True, timeout=300)
+        proc = run_script(HERE / "fmpy_exit_run.py", *paths, timeout=300)
         return proc.returncode, proc.stdout.strip(), proc.stderr[-500:]
 
     with ThreadPoolExecutor(2) as pool:
@@ -182,12 +173,9 @@ def test_fmpy_simulate_ssp_runs_the_native_ssp_with_the_two_shims(native_ssp, ou
     folder = tmp_path / "ssp"
     with zipfile.ZipFile(native_ssp) as zf:
         zf.extractall(folder)
-    script = textwrap.dedent(f"""
-        from newt_cosim.bench import runners as bench_runners
-        print(bench_runners.fmpy_as_is({str(native_ssp)!r}, {str(folder)!r}, h={H!r}, stop=6.0))
-    """)  # a fresh process: fmpy_as_is must run before the shims are installed
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          timeout=600)
+    # a fresh process: fmpy_as_is must run before the shims are installed
+    proc = run_script(HERE / "fmpy_ssp_as_is.py", native_ssp, folder, repr(H), "6.0",
+                      timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     as_is = ast.literal_eval(proc.stdout.strip().splitlines()[-1])
     assert "Unsupported type: String" in as_is["full parameter set"]

@@ -1,10 +1,10 @@
-"""The PythonFMU set in the plain C host (#13 item 6; cause and figures: docs/native_hosts.md).
+"""The PythonFMU set in the plain C host (cause and figures: docs/native_hosts.md, section 1).
 
 A C host with no Python of its own can run a PythonFMU FMU only with libpython preloaded and
 numpy/scipy on PYTHONPATH. Every FMU then steps correctly; at exit PythonFMU 0.7's ELF
 destructor resets its already destroyed static ``shared_ptr<PyState>`` (a use-after-free), which
 aborts the process (``free(): corrupted unsorted chunks``) for the FMUs whose physics loads
-scipy. The exit guard in ``newt_fmu_base`` (``_reset_pythonfmu_states``) releases that static
+scipy. The exit guard in ``newt_fmu_exit`` (``_reset_pythonfmu_states``) releases that static
 first; these tests check that it does.
 """
 
@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
 import sysconfig
 from pathlib import Path
 
 import pytest
 from test_hosts import VALGRIND, build_c_host, host_fmu, parse_outputs, run_host
+
+from child_process import run_script
 
 
 def _python_env() -> dict:
@@ -72,11 +73,8 @@ def test_fmpy_two_pythonfmu_fmus_no_invalid_access_at_exit(python_fmus):
     read-modify-write of the freed PyState block in finalizePythonInterpreter in every run."""
     if not shutil.which("valgrind"):
         pytest.skip("valgrind not installed (apt-get install valgrind)")
-    script = ("import fmpy, sys\n"
-              "for p in sys.argv[1:]:\n"
-              "    fmpy.simulate_fmu(p, stop_time=0.1, output_interval=1e-3)\n")
-    args = [sys.executable, "-c", script,
-            str(python_fmus["QuarterCar"]), str(python_fmus["RigidLongitudinal"])]
-    proc = run_host(Path(args[0]), args[1:], timeout=900, prefix=VALGRIND[:1])
+    proc = run_script(Path(__file__).parent / "fmpy_exit_run.py", "--stop", "0.1",
+                      python_fmus["QuarterCar"], python_fmus["RigidLongitudinal"], timeout=900,
+                      prefix=VALGRIND[:1])
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "finalizePythonInterpreter" not in proc.stderr, proc.stderr[-3000:]

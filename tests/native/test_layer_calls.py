@@ -42,58 +42,19 @@ def test_instantiate_refuses_with_a_message(raw, name, guid, kind, why):
 
 
 def test_instantiate_without_callbacks_or_guid_returns_null(probe_dir):
-    result = run_isolated(probe_dir, """
-result = [bool(raw.fmi2Instantiate(b"p", 1, raw.guid.encode(), None, None, 0, 0)),
-          bool(raw.fmi2Instantiate(b"p", 1, None, None, C.byref(raw.callbacks), 0, 0)),
-          bool(raw.fmi2Instantiate(b"p", 1, raw.guid.encode(), None, C.byref(raw.callbacks), 0, 0))]
-""")
+    result = run_isolated(probe_dir, "instantiate_without_callbacks_or_guid")
     # no callbacks at all is allowed (no logger: silent); a NULL GUID is refused
     assert result == [True, False, True]
 
 
 def test_null_pointers_and_instances_are_errors_not_crashes(probe_dir):
-    result = run_isolated(probe_dir, """
-import ctypes as C
-i = raw.instance("p")
-i.init()
-vr = (C.c_uint * 1)(0)
-d = (C.c_double * 1)()
-r = raw
-result = [
-    r.fmi2GetReal(i.c, None, 1, d), r.fmi2GetReal(i.c, vr, 1, None),
-    r.fmi2GetReal(None, vr, 1, d), r.fmi2DoStep(None, 0.0, 0.1, 0),
-    r.fmi2GetFMUstate(i.c, None), r.fmi2SerializedFMUstateSize(i.c, None, None),
-    r.fmi2DeSerializeFMUstate(i.c, None, 10, None), r.fmi2SetFMUstate(i.c, None),
-    r.fmi2FreeFMUstate(i.c, None), r.fmi2GetRealStatus(i.c, 2, None),
-    r.fmi2SetDebugLogging(i.c, 1, 1, None), r.fmi2SetString(i.c, vr, 1, None),
-]
-r.fmi2FreeInstance(None)
-j = raw.instance("q")
-s = (C.c_char_p * 1)(None)
-tag = (C.c_uint * 1)(raw.vr["tag"])
-result.append(r.fmi2SetString(j.c, tag, 1, s))
-result.append(r.fmi2GetReal(i.c, vr, 0, None))  # nothing asked: fine
-i.free(); j.free()
-""")
+    result = run_isolated(probe_dir, "null_pointers_and_instances")
     assert result[:-1] == [ERROR] * 13 and result[-1] == OK
 
 
 def test_percent_signs_in_names_and_messages_are_safe_with_fmpys_logger(probe_dir):
     # FMPy's logger proxy formats the message as printf does: '%' must arrive escaped
-    result = run_isolated(probe_dir, """
-from fmpy.fmi2 import FMU2Slave
-fmu = FMU2Slave(guid=raw.guid, unzipDirectory=str(raw.dir), modelIdentifier="LayerProbe",
-                instanceName="a%s%n%x")
-fmu.instantiate()
-fmu.enterInitializationMode()
-try:
-    fmu.setString([raw.vr["label"]], ["bad"])
-    fmu.exitInitializationMode()
-    result = "no error"
-except Exception as exc:
-    result = type(exc).__name__
-fmu.freeInstance()
-""")
+    result = run_isolated(probe_dir, "percent_signs_with_fmpys_logger")
     assert result == "FMICallException"
 
 

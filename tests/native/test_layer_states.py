@@ -4,20 +4,19 @@ test model (in a subprocess: a crash fails the test, not the session)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from layer_util import ALLOWED, ERROR, OK, STATES, UNSUPPORTED
+
+from child_process import run_script
 
 HERE = Path(__file__).resolve().parent
 
 
 @pytest.fixture(scope="module")
 def table(probe_dir):
-    run = subprocess.run([sys.executable, str(HERE / "layer_util.py"), "table", str(probe_dir)],
-                         capture_output=True, text=True, timeout=300)
+    run = run_script(HERE / "layer_util.py", "table", probe_dir, timeout=300)
     assert run.returncode == 0, run.stderr[-3000:]
     rows = json.loads(run.stdout)
     assert len(rows) == len(ALLOWED) * len(STATES)

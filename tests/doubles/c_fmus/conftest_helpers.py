@@ -1,6 +1,6 @@
 """Session fixtures: the C test-double FMUs and the pythonfmu GyroStabilizer, built once.
 
-``tests/conftest.py`` belongs to another helper, so test modules do
+The fixtures live beside the doubles they build; test modules do
 ``from c_fmus.conftest_helpers import c_fmus  # noqa: F401`` (pytest then finds the fixture).
 """
 
@@ -29,16 +29,7 @@ def c_fmus(tmp_path_factory) -> dict:
 
 
 @pytest.fixture(scope="session")
-def gyro_stand_in(tmp_path_factory):
-    """The pythonfmu GyroStabilizer FMU built by build_fmus (registered in build_fmus.FMUS for
-    the duration of the build if it is not listed there yet)."""
-    import build_fmus  # the repository root is on sys.path (pytest pythonpath, pyproject.toml)
-
-    added = "GyroStabilizer" not in build_fmus.FMUS
-    if added:
-        build_fmus.FMUS["GyroStabilizer"] = "newt_fmu_gyro_stabilizer.py"
-    try:
-        return build_fmus.build_one("GyroStabilizer", tmp_path_factory.mktemp("gyro_fmu")).path
-    finally:
-        if added:
-            del build_fmus.FMUS["GyroStabilizer"]
+def gyro_stand_in(built_fmus):
+    """The pythonfmu GyroStabilizer FMU of the session's PythonFMU set (``built_fmus``: built
+    once, not again for the slot tests)."""
+    return built_fmus["GyroStabilizer"]
