@@ -1,5 +1,5 @@
 """HalfVehicleBody FMU: pitch-plane sprung body, rear swing-arm corner and both unsprung masses
-(issue #15; thesis sec. 5.6, 6.1, Table 6.1), exact zero-order-hold stepping.
+(thesis sec. 5.6, 6.1, Table 6.1), exact zero-order-hold stepping.
 
 Maps FMI variables onto ``newt_physics.half_vehicle``; no equation lives here. The front
 linkage stays in FrontKinematics (its ``F_u`` is this FMU's ``F_link_f``), the longitudinal

@@ -38,11 +38,9 @@ def ensure_ssp(path: str | Path | None = None, native: bool = False) -> Path:
     path = Path(path) if path is not None else default()
     if path.is_file():
         return path
+    builder = build.load_build_native() if native else build.load_build_fmus()
     print(f"building {path} (FMUs + SSP) ...", file=sys.stderr)
-    if native:
-        native_fmus = build.load_build_native().build_all(paths.build_dir())
-        return pack.pack_ssp(native_fmus, path)
-    return pack.pack_ssp(build.load_build_fmus().build_all(paths.build_dir()), path)
+    return pack.pack_ssp(builder.build_all(paths.build_dir()), path)
 
 
 def _physics_params(args):
@@ -101,7 +99,7 @@ def _postprocess(args, out: Path, sc) -> tuple[str | None, dict[str, str]]:
     res = read_results(out / "results.csv")
     from newt_cosim import summary_half
 
-    if summary_half.is_half_vehicle(res):  # the issue #15 variant: its own summary and plots
+    if summary_half.is_half_vehicle(res):  # the half-vehicle variant: its own summary and plots
         return summary_half.write(res, out, sc.phases, _half_physics(args)), {}
     skipped: dict[str, str] = {}
     try:

@@ -1,4 +1,4 @@
-"""The half vehicle on the ADAMS ``sine_sweep`` road (issue #15; thesis sec. 5.6.2 Fig. 5.13,
+"""The half vehicle on the ADAMS ``sine_sweep`` road (thesis sec. 5.6.2 Fig. 5.13,
 sec. 7.2 Fig. 7.6/7.7): the road of the ``half-vehicle-sine-sweep`` parameter set and the swept
 response per road cycle against the linear model's frequency response.
 

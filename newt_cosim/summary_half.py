@@ -1,4 +1,4 @@
-"""Summary and plots of a NewtHalfVehicle run (issue #15), beside the thesis's ADAMS results.
+"""Summary and plots of a NewtHalfVehicle run, beside the thesis's ADAMS results.
 
 Per phase (the flat windows of :func:`newt_cosim.summary.flat_windows`): the median front and
 rear tyre loads ``HalfVehicleBody.N_f/N_r`` against the rigid model's (``RigidLongitudinal``)

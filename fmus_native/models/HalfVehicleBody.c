@@ -1,5 +1,5 @@
-/* HalfVehicleBody.c - the pitch-plane half vehicle (issue #15; thesis sec. 5.6, 6.1, Table
- * 6.1), native twin of fmus_src/newt_fmu_half_vehicle_body.py on
+/* HalfVehicleBody.c - the pitch-plane half vehicle (thesis sec. 5.6, 6.1, Table 6.1),
+ * native twin of fmus_src/newt_fmu_half_vehicle_body.py on
  * newt_physics/half_vehicle.py (geometry, state_space, eigenmodes, Discretisation, outputs).
  *
  * State x = [y_s, theta, y_uf, y_ur, z_s, omega, z_uf, z_ur], inputs u = [y_gf, y_gr, a, F_D,

@@ -194,7 +194,7 @@ OPTIMISATION = {
     "source": "Table 5.7; appendix I iteration 0",
 }
 
-# Half vehicle (issue #15): rear corner of sec. 6.1 / Table 6.1 and what the thesis does not give,
+# Half vehicle: rear corner of sec. 6.1 / Table 6.1 and what the thesis does not give,
 # derived below and labelled. Wheels of Table 4.1 at the axles; the sprung CoG then is Table
 # 4.2's "without wheels" (1432 / 595 mm, reproduced by half_vehicle.geometry).
 _M, _XG, _B = VEHICLE["m"].value, VEHICLE["x_g"].value, VEHICLE["b"].value

@@ -409,7 +409,8 @@ def _accuracy(workers, runners, ref, grid, stop, step, cands, errors, walls, cpu
 
 
 def _targets(res):
-    """The issue's four targets, as figures (not only pass/fail); wall and CPU time."""
+    """The benchmark's four targets (docs/benchmarks.md), as figures (not only pass/fail);
+    wall and CPU time."""
     t1 = {r["runner"]: r for r in res["table1"]}
     out = {}
 

@@ -406,7 +406,7 @@ def generated_files() -> dict[str, str]:
     files[f"{VARIANT_DIR}/SystemStructure.ssd"] = variant_ssd_text()
     files[f"{VARIANT_DIR}/{GYRO_GUST_SSV}"] = gyro_gust_ssv_text()
     from newt_cosim.ssp import (
-        half as ssp_half,  # the half-vehicle variant (#15), built on this module
+        half as ssp_half,  # the half-vehicle variant, built on this module
     )
 
     files.update(ssp_half.generated_files())

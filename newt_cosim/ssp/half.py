@@ -1,4 +1,4 @@
-"""The ``NewtHalfVehicle`` SSP variant (issue #15): the pitch-plane half vehicle.
+"""The ``NewtHalfVehicle`` SSP variant: the pitch-plane half vehicle.
 
 Components: TorqueProfile, RigidLongitudinal, RoadProfile (front tyre), RoadProfileRear (the
 same RoadProfile FMU under the rear tyre: its ``x`` is ``RigidLongitudinal.x - b`` through an

@@ -138,7 +138,7 @@ def pack_all(fmu_paths: Mapping[str, str | Path], build: str | Path | None = Non
         out.append(pack_ssp(native_paths, native_ssp(build)))
     if generate.GYRO in fmu_paths:
         out.append(pack_variant_ssp(fmu_paths, variant_ssp(build)))
-    from newt_cosim.ssp import half as ssp_half  # issue #15 variant, if HalfVehicleBody was built
+    from newt_cosim.ssp import half as ssp_half  # the half-vehicle variant, if its body was built
 
     if ssp_half.BODY in fmu_paths:
         out.append(ssp_half.pack(fmu_paths, ssp_half.default_ssp(build)))

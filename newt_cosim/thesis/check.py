@@ -9,7 +9,7 @@ Tolerances come from the thesis's printed rounding, never from our own output:
   geometry at 5 decimals, Table 5.1 data), the first-order effect of rounding those inputs by half
   a printed unit (finite differences). So a row passes only if ours equals the thesis number up to
   what its own rounding allows.
-* Rows produced by our optimiser (Table 5.8 from a fresh run) use the issue's acceptance band
+* Rows produced by our optimiser (Table 5.8 from a fresh run) use an acceptance band
   (1 mm, 0.5 deg, objective 0.005), stated in the row.
 
 Verdicts: ``ok``; ``FAIL`` (ours disagrees: exit status 1); ``thesis-inconsistent`` (the printed
@@ -307,7 +307,7 @@ def _optimiser(B: _Builder, p) -> None:
     Appendix I's fmincon run stopped on its step-size tolerance with first-order optimality
     0.166 at a point where no constraint is active: the gradient there is not zero, so a feasible
     descent step lowers the objective (row T5.8-descent) and any converged optimiser leaves the
-    point. The geometry rows are therefore shown against Table 5.8 with the issue's band, and the
+    point. The geometry rows are therefore shown against Table 5.8 with that band, and the
     row that must hold is that our converged objective is not above the thesis's.
     """
     from newt_physics import optimisation
@@ -316,7 +316,7 @@ def _optimiser(B: _Builder, p) -> None:
     res = optimisation.optimise_geometry(initial=optimisation.table_5_7_start(), BR_front=br,
                                          b=p["b"], h_g=p["h_g"], yA=p["yA"])
     g = res.geometry
-    band = "band 1 mm / 0.5 deg / 0.005 (physics-core issue)"
+    band = "band 1 mm / 0.5 deg / 0.005"
     why = ("Table 5.8 is where fmincon stopped early (appendix I: 'step size less than tolerance', "
            "first-order optimality 0.166, no constraint active), not a stationary point: see "
            "T5.8-descent; a converged optimiser from the same start finds a lower objective "

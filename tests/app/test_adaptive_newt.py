@@ -1,5 +1,5 @@
 """``newt-cosim run --tolerance``: the Newt run folder gets steps.csv and steps.png, and the
-error-controlled master meets issue #14's accuracy-per-step and error-estimate criteria against
+error-controlled master meets its accuracy-per-step and error-estimate criteria against
 the monolithic reference (the timing criteria are the benchmark's: ``newt-cosim bench``)."""
 import json
 
@@ -49,7 +49,7 @@ def default_run(built_fmus, tmp_path_factory):
 
 
 def test_adaptive_accuracy_per_step(default_run):
-    """Issue #14 item 5, the step count: max |e(y_v)| within 1 % of its peak with at least 4x
+    """The step count: max |e(y_v)| within 1 % of its peak with at least 4x
     fewer macro steps (rejected ones counted) than the best fixed setting (1 ms, 30 000)."""
     res, ref = default_run
     t, y = np.asarray(res.time), np.asarray(res["QuarterCar.y_v"])
@@ -60,7 +60,7 @@ def test_adaptive_accuracy_per_step(default_run):
 
 
 def test_adaptive_estimate_within_factor_3_per_phase(default_run):
-    """Issue #14 item 5, the estimate: per phase of the manoeuvre the master's estimated
+    """The estimate: per phase of the manoeuvre the master's estimated
     coupling error of the connection that matters most there is within a factor 3 of the
     same error measured against the reference."""
     res, ref = default_run

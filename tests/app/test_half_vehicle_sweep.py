@@ -1,5 +1,5 @@
 """The NewtHalfVehicle SSP on the ADAMS sine_sweep road (``--parameter-set
-half-vehicle-sine-sweep``, issue #15 item 5; thesis Fig. 5.13, 7.6/7.7): constant speed, no
+half-vehicle-sine-sweep``; thesis Fig. 5.13, 7.6/7.7): constant speed, no
 lift-off, and the swept response per road cycle agrees with the linear half vehicle's frequency
 response (newt_physics.half_vehicle.frequency_response), peaks included.
 

@@ -1,8 +1,8 @@
-"""The NewtHalfVehicle SSP (issue #15): run by our master and by libcosim with the same results;
+"""The NewtHalfVehicle SSP: run by our master and by libcosim with the same results;
 static, acceleration, cruise and braking tyre loads equal the rigid model's; the rear wheel meets
 the pothole a wheelbase later; the ADAMS-mass parameter set gives Table 7.1's standstill loads.
 
-Tolerances: phase means within 0.5 % of the rigid model (the issue's figure; the physics is
+Tolerances: phase means within 0.5 % of the rigid model (the acceptance figure; the physics is
 exact in steady state, the margin covers the transients left in the windows); libcosim within
 1e-8 of each signal's range (both are Jacobi with inputs held, as test_ssp_portability).
 """

@@ -38,7 +38,7 @@ EXPECTED_DEPENDENCIES = {
     # z_v / b; the motor torque and what follows from it see the controller switch
     "GyroStabilizer": {"M_roll": {"z_v"}, "M_yaw": {"z_v"}, "T_gimbal": {"enable"},
                        "M_pitch": {"enable"}, "dN_f_gyro": {"enable"}, "mode": {"enable"}},
-    # half vehicle (issue #15): tyre loads see the road under their wheel, the swing arm F_r
+    # half vehicle: tyre loads see the road under their wheel, the swing arm F_r
     "HalfVehicleBody": {**{n: {"y_gf"} for n in ("F_tf", "N_f", "dN_f", "contact_f")},
                         **{n: {"y_gr"} for n in ("F_tr", "N_r", "dN_r", "contact_r")},
                         "dN_link_r": {"F_r"}},
@@ -140,7 +140,7 @@ def test_physics_parameters_come_whole_from_the_parameter_tables(built_fmus, nam
 def test_physical_bounds_in_model_description(built_fmus):
     md = read_model_description(str(built_fmus["QuarterCar"]))
     mins = {v.name: v.min for v in md.modelVariables}
-    # FMI's min is inclusive: "> 0" is declared as the smallest positive normal double (#16)
+    # FMI's min is inclusive: "> 0" is declared as the smallest positive normal double
     for name in ("m_v", "m_u", "k_w", "k_t"):
         assert mins[name] is not None and float(mins[name]) == sys.float_info.min
     assert mins["c_w"] is not None and float(mins["c_w"]) == 0.0

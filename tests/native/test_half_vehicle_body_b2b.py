@@ -1,5 +1,5 @@
 """HalfVehicleBody: the native twin against the PythonFMU twin, every output and calculated
-parameter (issue #15 item 1, "native twins too").
+parameter.
 
 (a) the half-vehicle default scenario's HalfVehicleBody inputs (NewtHalfVehicle SSP over the
     PythonFMU set, 30 s at 1 ms: manoeuvre, pothole under both tyres), with the scenario's

@@ -105,6 +105,6 @@ def test_the_generated_header_follows_the_declaration():
         assert f"#define VR_{v.name} {vr}\n" in header
     assert ('{"table_file", NEWT_STRING, NEWT_PARAMETER, "", 0.0, "thesis_manoeuvre.csv", '
             '0, 0.0, 0, 0.0}') in header
-    # declared min = POSITIVE (DBL_MIN: "> 0", #16), exactly as repr writes it
+    # declared min = POSITIVE (DBL_MIN: "> 0"), exactly as repr writes it
     assert ('{"time_scale", NEWT_REAL, NEWT_PARAMETER, "1", 1.0, NULL, 1, 2.2250738585072014e-308, '
             '0, 0.0}') in header

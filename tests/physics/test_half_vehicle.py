@@ -1,4 +1,4 @@
-"""Pitch-plane half vehicle physics (newt_physics.half_vehicle, issue #15): loads against the
+"""Pitch-plane half vehicle physics (newt_physics.half_vehicle): loads against the
 rigid model, quasi-static pitch against a hand formula, eigenfrequencies, energy, the rigid-rear
 limit against today's quarter car, ZOH exactness, the rear anti-lift of Table 6.1 / eq. 6.1."""
 
