@@ -1,7 +1,11 @@
 """Generic FMI 2.0 co-simulation master for systems described by an SSP/SSD.
 
-Knows nothing of Newt: it loads an SSD, checks it, instantiates the FMUs with FMPy and steps them
-with a fixed-step Jacobi or Gauss-Seidel algorithm.
+Knows nothing of Newt: it loads an SSD (a ``.ssp`` archive, a folder or a bare ``.ssd``), checks
+it and every FMU before loading anything, instantiates the FMUs with FMPy and steps them, either
+at a fixed macro step (Jacobi or Gauss-Seidel, extrapolated inputs, a communication step per
+component, optional C step kernel) or with error-controlled variable macro steps (rollback,
+iterative coupling with Anderson acceleration, optional C kernel), and records the run folder
+(CSV, MAT, manifest). docs/orchestrator.md describes it module by module.
 
 Public API: :func:`simulate`, :func:`check_system`, :class:`SimulationResult`,
 :class:`ExtractionCache` (reuse extracted archives across runs, for sweeps),

@@ -18,7 +18,7 @@ for every travel sample i, objective ``t_max - t_min``, and the limits become bo
 auxiliaries. This is exactly equivalent at any feasible point and gives the solver honest
 gradients. Gradients of the kinematics are forward differences of the vectorised sweep.
 
-Thesis numbers this module reproduces (see tests/test_optimisation.py and the report):
+Thesis numbers this module reproduces (see tests/physics/test_optimisation.py and the report):
 appendix I used ``BR_front = 0.623`` (1 - eps_id with eps_id = 0.377; not 0.625), and the
 fmincon interior-point run started from Table 5.7 with ``L2`` moved off its lower bound to
 0.1725 m. fmincon stopped on its step-size tolerance at f = 0.21902 with no constraint active:

@@ -4,7 +4,7 @@ Values are SI (m, kg, s, N, rad). ``display`` gives the unit the thesis prints (
 tables can show the thesis's own numbers. Parameter sets are plain mappings built from the
 entries below; the SSP ``.ssv`` files are generated from them (one source of truth).
 
-Derived facts (checked in ``tests/test_parameters.py`` against the thesis, not trusted):
+Derived facts (checked in ``tests/physics/test_parameters.py`` against the thesis, not trusted):
 
 * ``m_v`` = 140 kg and ``k_t`` = 300 kN/m follow from Table 5.10 (f_n = 2.043 Hz, zeta = 0.401,
   r_k = 12 with k_w = 25 kN/m, c_w = 1.5 kNs/m).

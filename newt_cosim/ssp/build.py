@@ -1,4 +1,4 @@
-"""``newt-cosim build`` (= ``python build_fmus.py``): build everything - the FMUs and both SSPs.
+"""``newt-cosim build`` (= ``python build_fmus.py``): build everything - both FMU sets and the SSPs.
 
 The FMUs are built, validated and documented by ``build_fmus.py`` (PythonFMU) and
 ``build_native.py`` (the C twins) at the root of the source checkout (the FMU sources are not

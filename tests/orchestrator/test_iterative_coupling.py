@@ -1,6 +1,6 @@
 """Iterative (strong) coupling with IQN-ILS (Anderson) acceleration, on two masses joined by a
-stiff spring split across two FMUs (tests/orch_fmus/orchtest_mass.py): explicit coupling blows
-up at a 5 ms step, the converged iterative scheme stays within the held-input accuracy; plain
+stiff spring split across two FMUs (tests/doubles/orch_fmus/orchtest_mass.py): explicit coupling
+blows up at a 5 ms step, the converged iterative scheme stays within the held-input accuracy; plain
 fixed-point iteration needs about three times the iterations of Anderson, and at 10 ms does not
 converge at all (a clear error, results kept)."""
 
