@@ -146,7 +146,7 @@ class NewtFmuBase(Fmi2Slave):
         n = len(cls.VARIABLES)
         self._names_all = tuple(names)
         # one C call for every value: fmi2GetFMUstate runs once per macro step under a master
-        # that can roll back (orchestrator --tolerance), a list of getattr costs 3x as much
+        # that can roll back (orchestrator --tolerance), and a list of getattr is much slower
         getter = operator.attrgetter(*names)
         self._get_all = getter if len(names) > 1 else (lambda obj: (getter(obj),))
 

@@ -2,8 +2,8 @@
 
 A parameter sweep runs the same SSP hundreds of times in each worker process. Without a cache
 every run extracts the archive and each FMU into fresh temporary folders and removes them
-afterwards: about 50 ms of a 0.4 s run of the Newt system, and disk writes that two workers on
-one machine contend for. With ``simulate(..., cache=ExtractionCache())`` a run *leases* an
+afterwards: a noticeable share of a short run (docs/benchmarks.md), and disk writes that two
+workers on one machine contend for. With ``simulate(..., cache=ExtractionCache())`` a run *leases* an
 extracted folder and gives it back at the end; the next run of the same archive gets it as is.
 
 Rules that keep a cached run identical to an uncached one:

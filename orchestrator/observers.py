@@ -68,7 +68,7 @@ class Recorder:
         out = np.empty((n, len(self.names)))
         for kind, src in (("y", self._dy), ("z", self._dz)):
             js = [j for j, (k, _) in enumerate(self._cols) if k == kind]
-            if js:      # one row-wise gather per kind: a column at a time was ~2 ms each
+            if js:      # one row-wise gather per kind: far cheaper than a column at a time
                 out[:, js] = src[:n, [self._cols[j][1] for j in js]]
         return self.t0 + self.h * np.arange(n), out
 
@@ -79,8 +79,8 @@ def write_csv(path, time, names, data):
     table = np.column_stack([time, data]) if len(names) else time[:, None]
     header = ",".join(["time"] + list(names))
     # the bytes of np.savetxt(fmt="%.17g", delimiter=","), formatted a block of rows per
-    # %-operation: savetxt's per-row call and numpy scalars cost ~20 % on top of the
-    # float-to-text conversion itself (~0.4 us per value, the rest of the time)
+    # %-operation: savetxt's per-row call and numpy scalars add a sizeable share on top of the
+    # float-to-text conversion itself, which is most of the time (docs/benchmarks.md)
     row = ",".join(["%.17g"] * table.shape[1]) + "\n"
     with open(path, "w", encoding="utf-8", newline="\n") as f:
         f.write(header + "\n")
@@ -139,7 +139,7 @@ def _package_versions() -> tuple:
 
 def package_versions():
     """Versions of the packages that determine the numbers (looked up once per process: the
-    metadata scan cost ~17 ms per run, which adds up in sweeps)."""
+    metadata scan is slow enough to add up over the runs of a sweep)."""
     return dict(_package_versions())
 
 

@@ -12,7 +12,7 @@ __all__ = ["Profile", "MAX_GRID_POINTS"]
 _TWO_PI = 2.0 * math.pi
 
 #: Largest grid a profile tabulates when it is built (the ISO 8608 road, the rigid-wheel
-#: envelope): bounds the work and memory of one initialisation (~0.5 s, ~50 MB here).
+#: envelope): bounds the work and memory of one initialisation (under a second, tens of MB).
 MAX_GRID_POINTS = 1_000_000
 
 

@@ -12,11 +12,11 @@ the runs' own wall time inside the workers, and the per-run Dask overhead
 2-core machine the client and scheduler share the cores with the workers). A separate no-op
 measurement (200 trivial tasks on one worker) gives Dask's bare per-task round trip.
 
-On a shared 2-core machine one sweep per configuration scatters by +-15 %, so the benchmark runs
+On a shared 2-core machine one sweep per configuration scatters widely, so the benchmark runs
 ``--rounds`` rounds (default 3), each a 1-worker and a 2-worker sweep in alternating order, and
 reports the per-round speed-ups and their median; the machine ceiling (2 vs 1 plain CPU-bound
 processes) is measured before and after, and just before each round (host load on a shared VM
-moves it between ~1.2x and 2.0x within minutes).
+moves it within minutes). Figures: docs/benchmarks.md.
 
     python -m newt_cosim.bench.sweep [--kw 8 --cw 5] [--rounds 3] [--json runs/bench_sweep.json]
                                      [--system SSP]

@@ -17,8 +17,8 @@ from .worker import close_worker_cache, execute_run
 #: worker's compute thread; every wake-up of the worker's other threads takes the GIL from it.
 #: Nobody reads the statistical profiler (a 10 ms stack sampler) or the 500 ms system monitor
 #: during a sweep, and a 20 ms event-loop tick is far finer than needed for tasks of
-#: 0.1-10 s. Measured on the 2-core machine: runs 4-7 % faster in the worker
-#: (newt_cosim/bench/sweep.py). Memory monitoring and heartbeats keep their defaults.
+#: 0.1-10 s; without them runs are measurably faster in the worker (newt_cosim/bench/sweep.py,
+#: docs/benchmarks.md). Memory monitoring and heartbeats keep their defaults.
 WORKER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.system-monitor.interval": "2s",
