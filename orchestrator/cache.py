@@ -3,8 +3,9 @@
 A parameter sweep runs the same SSP hundreds of times in each worker process. Without a cache
 every run extracts the archive and each FMU into fresh temporary folders and removes them
 afterwards: a noticeable share of a short run (docs/benchmarks.md), and disk writes that two
-workers on one machine contend for. With ``simulate(..., cache=ExtractionCache())`` a run *leases* an
-extracted folder and gives it back at the end; the next run of the same archive gets it as is.
+workers on one machine contend for. With ``simulate(..., cache=ExtractionCache())`` a run
+*leases* an extracted folder and gives it back at the end; the next run of the same archive gets
+it as is.
 
 Rules that keep a cached run identical to an uncached one:
 
