@@ -179,6 +179,16 @@ def test_bundle_layout_and_unique_module_names(built_fmus, name):
     for line in script.splitlines():
         if line.lstrip().startswith(("import ", "from ")) and "newt_" in line:
             assert f"_{suffix}" in line, line
+    # so does every shared module, each bundled (every fmus_src module that is no FMU script)
+    scripts = {f[:-3] for f in build_fmus.FMUS.values()}
+    shared = {p.stem for p in build_fmus.FMUS_SRC.glob("newt_fmu_*.py")} - scripts
+    assert shared == set(build_fmus.BASE_MODULES)
+    for stem in shared:
+        with zipfile.ZipFile(built_fmus[name]) as zf:
+            text = zf.read(f"resources/{stem}_{suffix}.py").decode()
+        for line in text.splitlines():
+            if line.lstrip().startswith(("import ", "from ")) and "newt_" in line:
+                assert f"_{suffix}" in line, (stem, line)
     md = read_model_description(str(built_fmus[name]))
     for v in md.modelVariables:
         assert f"<code>{v.name}</code>" in doc
