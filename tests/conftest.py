@@ -1,8 +1,15 @@
 """Session fixtures shared by the test suite.
 
-``built_fmus``: all Newt FMUs built once per session into a temporary folder by
+``build_root``: the session's build folder (``OUT`` of ``python build_fmus.py --out OUT``).
+``built_fmus``: all Newt FMUs built once per session into ``build_root/fmus`` by
 ``build_fmus.build_all(out_dir)``; returns ``{name: Path of the .fmu}``.
-``extracted_fmus``: the same FMUs unzipped once (FMPy and the test driver accept the folder).
+``native_fmus``: every native twin built once per session into ``build_root/fmus-native`` by
+``build_native.build_all``, ``{name: Path}``: linux64 and win64; win64 is skipped only when the
+mingw-w64 cross-compiler is missing, with a warning saying so. ``NEWT_NATIVE_ONLY=A,B``
+restricts the set (while developing one model; the default is all).
+``extracted_fmus``: the PythonFMU FMUs unzipped once (FMPy and the test driver accept the folder).
+
+Both sets share one build folder, so the build script run on it finds everything up to date.
 """
 
 from __future__ import annotations
@@ -19,12 +26,31 @@ os.environ.setdefault("NEWT_ROOT", str(ROOT))
 
 
 @pytest.fixture(scope="session")
-def built_fmus(tmp_path_factory) -> dict[str, Path]:
-    """Build every FMU once into a session temp dir: ``{name: Path}``."""
+def build_root(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("newt_build")
+
+
+@pytest.fixture(scope="session")
+def built_fmus(build_root) -> dict[str, Path]:
+    """Build every FMU once into the session's build folder: ``{name: Path}``."""
     import build_fmus
 
-    out = tmp_path_factory.mktemp("newt_build")
-    return build_fmus.build_all(out)
+    return build_fmus.build_all(build_root)
+
+
+@pytest.fixture(scope="session")
+def native_fmus(build_root) -> dict[str, Path]:
+    import shutil
+    import warnings
+
+    import build_native
+
+    skip_win64 = shutil.which(build_native.MINGW) is None
+    if skip_win64:
+        warnings.warn(f"native_fmus: {build_native.MINGW} not found, building linux64 only "
+                      "(install gcc-mingw-w64-x86-64 for the win64 DLLs)", stacklevel=2)
+    only = [n for n in os.environ.get("NEWT_NATIVE_ONLY", "").split(",") if n] or None
+    return build_native.build_all(build_root, only=only, skip_win64=skip_win64)
 
 
 @pytest.fixture(scope="session")

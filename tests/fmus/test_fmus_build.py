@@ -290,9 +290,9 @@ def _env_without_root() -> dict:
     return {k: v for k, v in os.environ.items() if k != "NEWT_ROOT"}
 
 
-def test_build_script_builds_the_fmus_and_both_ssps(built_fmus, tmp_path):
+def test_build_script_builds_the_fmus_and_both_ssps(built_fmus, native_fmus, tmp_path):
     """`python build_fmus.py` (the README's command) builds everything from any working
-    directory: the FMUs (up to date here) and, through the application, both SSPs."""
+    directory: the FMUs (both sets up to date here) and, through the application, both SSPs."""
     out = built_fmus["QuarterCar"].parent.parent
     p = subprocess.run([sys.executable, str(build_fmus.HERE / "build_fmus.py"), "--out", str(out)],
                        cwd=tmp_path, env=_env_without_root(), capture_output=True, text=True,

@@ -1,34 +1,16 @@
-"""Session fixtures of the native-twin tests.
+"""Session fixtures of the native-twin tests (``native_fmus`` itself is in tests/conftest.py,
+beside the PythonFMU set it shares a build folder with).
 
-``native_fmus``: every native FMU (``build_native.build_all``) built once into a session temp
-dir, ``{name: Path}``. linux64 and win64; win64 is skipped only when the mingw-w64
-cross-compiler is missing, with a warning saying so. ``NEWT_NATIVE_ONLY=A,B`` restricts the set
-(while developing one model; the default is all).
 ``python_fmus``: the PythonFMU set (the root conftest's ``built_fmus``: ``build_fmus.build_all``
 into a temp dir, built once per session).
+``probe_dir``: the LayerProbe test FMU, built and extracted once.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import warnings
 from pathlib import Path
 
 import pytest
-
-
-@pytest.fixture(scope="session")
-def native_fmus(tmp_path_factory) -> dict[str, Path]:
-    import build_native
-
-    skip_win64 = shutil.which(build_native.MINGW) is None
-    if skip_win64:
-        warnings.warn(f"native_fmus: {build_native.MINGW} not found, building linux64 only "
-                      "(install gcc-mingw-w64-x86-64 for the win64 DLLs)", stacklevel=2)
-    only = [n for n in os.environ.get("NEWT_NATIVE_ONLY", "").split(",") if n] or None
-    out = tmp_path_factory.mktemp("newt_native")
-    return build_native.build_all(out, only=only, skip_win64=skip_win64)
 
 
 @pytest.fixture(scope="session")
