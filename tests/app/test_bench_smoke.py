@@ -61,6 +61,7 @@ def test_quick_benchmark_runs_every_runner(bench_ssp, tmp_path, capsys):
     assert set(res["targets"]) >= set(bench.OURS)
 
 
+@pytest.mark.long  # two Dask LocalClusters and the machine-ceiling measurement
 def test_sweep_benchmark_runs_and_reports(bench_ssp, tmp_path, capsys):
     """newt_cosim.bench.sweep on a 2-run sweep, one round: the table and the JSON come out
     with consistent figures (no timing asserted)."""

@@ -47,6 +47,8 @@ def test_tolerance_bounds_the_error(ssp, algorithm, k):
     assert len(acc) == len(res.time) - 1
 
 
+@pytest.mark.long  # 1e-4 takes thousands of Python macro steps; the tolerance bound itself is
+# checked in the default tier (test_tolerance_bounds_the_error)
 def test_tighter_tolerance_is_more_accurate(ssp):
     errs, counts = [], []
     for tol in (1e-2, 1e-3, 1e-4):
@@ -151,6 +153,8 @@ def test_discarded_step_is_retried_shorter(mass_fmus, tmp_path):
         simulate(s2, tolerance=1e-2, max_step=0.02, extrapolation=1, progress=False)
 
 
+@pytest.mark.long  # two error-controlled runs down to 1e-4; power bonds themselves are in the
+# default tier (test_power_bond_at_a_fixed_step, test_power_bond_from_ssd_annotation)
 def test_power_bond_energy_residual(mass_fmus, tmp_path):
     s = mass_ssp(tmp_path / "f", mass_fmus, mode="force")
     resid = []
