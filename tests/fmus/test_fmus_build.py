@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 import build_fmus
+from child_process import run_script
 
 NAMES = list(build_fmus.FMUS)
 
@@ -35,7 +38,7 @@ EXPECTED_DEPENDENCIES = {
     # z_v / b; the motor torque and what follows from it see the controller switch
     "GyroStabilizer": {"M_roll": {"z_v"}, "M_yaw": {"z_v"}, "T_gimbal": {"enable"},
                        "M_pitch": {"enable"}, "dN_f_gyro": {"enable"}, "mode": {"enable"}},
-    # half vehicle (issue #15): tyre loads see the road under their wheel, the swing arm F_r
+    # half vehicle: tyre loads see the road under their wheel, the swing arm F_r
     "HalfVehicleBody": {**{n: {"y_gf"} for n in ("F_tf", "N_f", "dN_f", "contact_f")},
                         **{n: {"y_gr"} for n in ("F_tr", "N_r", "dN_r", "contact_r")},
                         "dN_link_r": {"F_r"}},
@@ -137,7 +140,7 @@ def test_physics_parameters_come_whole_from_the_parameter_tables(built_fmus, nam
 def test_physical_bounds_in_model_description(built_fmus):
     md = read_model_description(str(built_fmus["QuarterCar"]))
     mins = {v.name: v.min for v in md.modelVariables}
-    # FMI's min is inclusive: "> 0" is declared as the smallest positive normal double (#16)
+    # FMI's min is inclusive: "> 0" is declared as the smallest positive normal double
     for name in ("m_v", "m_u", "k_w", "k_t"):
         assert mins[name] is not None and float(mins[name]) == sys.float_info.min
     assert mins["c_w"] is not None and float(mins["c_w"]) == 0.0
@@ -176,6 +179,16 @@ def test_bundle_layout_and_unique_module_names(built_fmus, name):
     for line in script.splitlines():
         if line.lstrip().startswith(("import ", "from ")) and "newt_" in line:
             assert f"_{suffix}" in line, line
+    # so does every shared module, each bundled (every fmus_src module that is no FMU script)
+    scripts = {f[:-3] for f in build_fmus.FMUS.values()}
+    shared = {p.stem for p in build_fmus.FMUS_SRC.glob("newt_fmu_*.py")} - scripts
+    assert shared == set(build_fmus.BASE_MODULES)
+    for stem in shared:
+        with zipfile.ZipFile(built_fmus[name]) as zf:
+            text = zf.read(f"resources/{stem}_{suffix}.py").decode()
+        for line in text.splitlines():
+            if line.lstrip().startswith(("import ", "from ")) and "newt_" in line:
+                assert f"_{suffix}" in line, (stem, line)
     md = read_model_description(str(built_fmus[name]))
     for v in md.modelVariables:
         assert f"<code>{v.name}</code>" in doc
@@ -277,9 +290,9 @@ def _env_without_root() -> dict:
     return {k: v for k, v in os.environ.items() if k != "NEWT_ROOT"}
 
 
-def test_build_script_builds_the_fmus_and_both_ssps(built_fmus, tmp_path):
+def test_build_script_builds_the_fmus_and_both_ssps(built_fmus, native_fmus, tmp_path):
     """`python build_fmus.py` (the README's command) builds everything from any working
-    directory: the FMUs (up to date here) and, through the application, both SSPs."""
+    directory: the FMUs (both sets up to date here) and, through the application, both SSPs."""
     out = built_fmus["QuarterCar"].parent.parent
     p = subprocess.run([sys.executable, str(build_fmus.HERE / "build_fmus.py"), "--out", str(out)],
                        cwd=tmp_path, env=_env_without_root(), capture_output=True, text=True,
@@ -294,16 +307,14 @@ def test_build_script_builds_the_fmus_and_both_ssps(built_fmus, tmp_path):
 
 
 def test_build_fmus_does_not_import_the_application(tmp_path):
-    """One import direction: building, validating and documenting FMUs loads no newt_cosim."""
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import build_fmus; "
-            "build_fmus.markdown_tables(); "
-            "build_fmus.build_all(sys.argv[2], only=['RoadProfile']); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'newt_cosim'))")
-    p = subprocess.run([sys.executable, "-c", code, str(build_fmus.HERE), str(tmp_path)],
-                       cwd=tmp_path, env=_env_without_root(), capture_output=True, text=True,
-                       timeout=600)
+    """One import direction: building, validating and documenting FMUs loads no newt_cosim,
+    and not the native build either (``build_native`` imports ``build_fmus``, not back)."""
+    p = run_script(Path(__file__).parent / "build_alone.py", tmp_path, cwd=tmp_path,
+                   env=_env_without_root(), timeout=600)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == "[]"
+    loaded = json.loads(p.stdout.strip().splitlines()[-1])
+    assert loaded["newt_cosim"] == []
+    assert loaded["build_native"] is False
     assert (tmp_path / "fmus" / "RoadProfile.fmu").is_file()
 
 
