@@ -1,11 +1,17 @@
 #!/usr/bin/env python
-"""Build and validate the native (C99) twins of the Newt FMUs (FMI 2.0 co-simulation).
+"""Build and validate the native (C99) twins of the Newt FMUs (FMI 2.0 and FMI 3.0 co-simulation).
 
 Usage::
 
-    python build_native.py [--out build] [--only NAME] [--force] [--skip-win64]
+    python build_native.py [--out build] [--only NAME] [--force] [--skip-win64] [--fmi 2|3]
 
-writes ``<out>/fmus-native/<Name>.fmu`` for every model with a ``fmus_native/models/<Name>.c``.
+writes ``<out>/fmus-native/<Name>.fmu`` (FMI 2.0) and ``<out>/fmus-native-fmi3/<Name>.fmu``
+(FMI 3.0) for every model with a ``fmus_native/models/<Name>.c``: one FMU per FMI version, as
+the Modelica Reference FMUs ship their 2.0 and 3.0 sets separately. Both are compiled from the
+same model, the same shared layer (``fmus_native/fmi``) and the same generated header; they
+differ only in the entry-point file (``newt_fmi2.c`` or ``newt_fmi3.c``), share one build id and
+GUID (the FMI 3.0 ``instantiationToken``) and their object files (each C file is compiled once
+per platform, then linked twice).
 Each FMU is generated from the same declaration as its PythonFMU twin (``VARIABLES`` of the class
 in ``fmus_src``, through ``build_fmus.dev_class``):
 
@@ -13,11 +19,14 @@ in ``fmus_src``, through ``build_fmus.dev_class``):
   DEFAULT_STEP, DEFAULT_STOP) - the per-model half of ``fmus_native/fmi/newt_model.h``;
 * ``modelDescription.xml`` by ``newt_fmu_base.model_description`` (the PythonFMU twin's
   generator) with the native GUID ``fmu_guid(name, build_id, "native")``, needsExecutionTool
-  false and the C files as SourceFiles;
+  false and the C files as SourceFiles; for FMI 3.0 its translation by
+  ``fmi3_description.model_description`` and ``sources/buildDescription.xml``;
 * ``binaries/linux64/<Name>.so`` (``cc``/``$CC``) and ``binaries/win64/<Name>.dll``
   (``x86_64-w64-mingw32-gcc``, static libgcc: only KERNEL32 and the C runtime are imported),
-  both from ``sources/`` exactly as shipped (``fmi/*``, ``lib/*``, ``models/<Name>.c`` and
-  the generated header, flat, so FMPy's ``fmpy.build.build_platform_binary`` compiles them);
+  for FMI 3.0 ``binaries/x86_64-linux`` and ``binaries/x86_64-windows``, all from ``sources/``
+  exactly as shipped (``fmi/*`` but the other version's entry file, ``lib/*``,
+  ``models/<Name>.c`` and the generated header, flat, so FMPy's
+  ``fmpy.build.build_platform_binary`` compiles them);
 * ``documentation/index.html`` and ``resources/`` (what the PythonFMU twin bundles besides its
   Python runtime, e.g. TorqueProfile's thesis_manoeuvre.csv).
 
@@ -28,7 +37,8 @@ versions; an FMU whose GUID matches is "up to date" and not rebuilt. Every FMU m
 fails naming the package (Debian: gcc-mingw-w64-x86-64) unless win64 is skipped explicitly
 (``--skip-win64`` / ``skip_win64=True``).
 
-API: ``build_all(out_dir, only=None, force=False, skip_win64=False) -> {name: Path}``.
+API: ``build_all(out_dir, only=None, force=False, skip_win64=False) -> {name: Path}`` (FMI 2.0),
+``build_sets(out_dir, ..., versions=(2, 3)) -> {version: {name: Path}}``.
 """
 
 from __future__ import annotations
@@ -42,6 +52,7 @@ import subprocess
 import sys
 import tempfile
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -53,9 +64,18 @@ MODELS_DIR = NATIVE / "models"
 
 MINGW = "x86_64-w64-mingw32-gcc"
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-ffp-contract=off"]
-LINUX_FLAGS = ["-shared", "-fPIC", "-fvisibility=hidden", "-Wl,-Bsymbolic", "-Wl,--no-undefined"]
-WIN64_FLAGS = ["-shared", "-static-libgcc", "-s", "-Wl,--no-undefined"]
-# the categories newt_fmi2.c knows (CATEGORIES there; a test keeps both equal)
+# (compile, link) flags per platform
+LINUX_FLAGS = (["-fPIC", "-fvisibility=hidden"],
+               ["-shared", "-Wl,-Bsymbolic", "-Wl,--no-undefined"])
+WIN64_FLAGS = ([], ["-shared", "-static-libgcc", "-s", "-Wl,--no-undefined"])
+# the FMI versions: entry-point file, output folder, binaries folders (linux, windows)
+FMI_VERSIONS = (2, 3)
+ENTRY = {2: "newt_fmi2.c", 3: "newt_fmi3.c"}
+FMU_DIRS = {2: "fmus-native", 3: "fmus-native-fmi3"}
+PLATFORMS = {2: ("linux64", "win64"), 3: ("x86_64-linux", "x86_64-windows")}
+# compile jobs at once (the compilers are processes: threads suffice)
+JOBS = max(1, os.cpu_count() or 1)
+# the categories the layer knows (NL_CATEGORIES in newt_instance.c; a test keeps both equal)
 LOG_CATEGORIES = {
     "logStatusWarning": "Log messages with fmi2Warning status (always reported).",
     "logStatusDiscard": "Log messages with fmi2Discard status (always reported).",
@@ -80,7 +100,7 @@ def models() -> list[str]:
 
 
 def fmi_headers() -> Path:
-    """Folder with the FMI 2.0 headers (FMPy's copy; importers bring their own)."""
+    """Folder with the FMI 2.0 and 3.0 headers (FMPy's copy; importers bring their own)."""
     import fmpy
 
     return Path(fmpy.__file__).parent / "c-code"
@@ -146,10 +166,16 @@ def interface_header(cls, guid: str = "") -> str:
 
 
 # ---------------------------------------------------------------------------------- sources
-def source_files(model_c: Path) -> list[Path]:
+def source_files(model_c: Path, fmi_version: int | None = 2) -> list[Path]:
     """C files and headers of the FMU of model file ``model_c`` (without the generated
-    header): the layer (fmi/), the shared numerics (lib/) and the model; flat names unique."""
-    files = sorted(FMI_DIR.glob("*.[ch]")) + sorted(LIB_DIR.glob("*.[ch]")) + [Path(model_c)]
+    header): the layer (fmi/, with the entry-point file of ``fmi_version`` only; None: both),
+    the shared numerics (lib/) and the model; flat names unique."""
+    if fmi_version is not None and fmi_version not in ENTRY:
+        raise BuildError(f"FMI version {fmi_version!r} unknown; known: "
+                         f"{', '.join(map(str, ENTRY))}")
+    others = {f for v, f in ENTRY.items() if fmi_version is not None and v != fmi_version}
+    files = sorted(p for p in FMI_DIR.glob("*.[ch]") if p.name not in others) + \
+        sorted(LIB_DIR.glob("*.[ch]")) + [Path(model_c)]
     seen = {}
     for p in files:
         if p.name in seen or p.name == "model_interface.h":
@@ -184,14 +210,17 @@ def _compiler_version(cc: str) -> str:
 
 
 def build_id(model_c: Path, cls, header: str, resources: list[Path], compilers: list[str]) -> str:
-    """SHA-256 over everything that goes into the native FMU of ``cls`` (hex)."""
+    """SHA-256 over everything that goes into the native FMUs of ``cls``, both FMI versions
+    (hex): one id, one GUID for the FMI 2.0 and the FMI 3.0 twin."""
+    import fmi3_description
     import newt_fmu_base
 
     h = hashlib.sha256()
-    for p in source_files(model_c) + resources:
+    for p in source_files(model_c, None) + resources:
         h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
     for part in (header.encode(), _declaration(cls), Path(__file__).read_bytes(),
-                 Path(newt_fmu_base.__file__).read_bytes()):
+                 Path(newt_fmu_base.__file__).read_bytes(),
+                 Path(fmi3_description.__file__).read_bytes()):
         h.update(part + b"\0")
     for cc in compilers:
         h.update(_compiler_version(cc).encode() + b"\0")
@@ -199,20 +228,34 @@ def build_id(model_c: Path, cls, header: str, resources: list[Path], compilers: 
 
 
 # ---------------------------------------------------------------------------------- build
-def _compile(cc: str, flags: list[str], src: Path, out: Path) -> None:
-    cfiles = sorted(str(p) for p in src.glob("*.c"))
-    cmd = [cc, *CFLAGS, *flags, f"-I{src}", f"-I{fmi_headers()}", "-o", str(out), *cfiles, "-lm"]
+def _run(cmd: list[str], what: str) -> None:
     try:
         run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     except OSError as exc:
-        raise BuildError(f"{out.stem}: compiler {cc} cannot run: {exc}") from exc
+        raise BuildError(f"{what}: compiler {cmd[0]} cannot run: {exc}") from exc
     if run.returncode != 0 or run.stderr.strip():
-        raise BuildError(f"{out.stem}: {cc} failed (warnings count as errors):\n"
+        raise BuildError(f"{what}: {cmd[0]} failed (warnings count as errors):\n"
                          f"{' '.join(cmd)}\n{run.stderr.strip()}")
 
 
-def _documentation(cls) -> str:
-    """The twin's documentation page, with what differs for the native build."""
+def _compile(cc: str, flags: tuple, src: Path, objdir: Path, name: str) -> dict[str, Path]:
+    """Every C file of ``src`` compiled once with ``cc`` into ``objdir``, JOBS at a time;
+    ``{file name: object}``."""
+    objdir.mkdir(parents=True, exist_ok=True)
+    jobs = {p.name: objdir / (p.stem + ".o") for p in sorted(src.glob("*.c"))}
+    cmds = [[cc, *CFLAGS, *flags[0], f"-I{src}", f"-I{fmi_headers()}", "-c", str(src / c), "-o",
+             str(o)] for c, o in jobs.items()]
+    with ThreadPoolExecutor(JOBS) as pool:
+        list(pool.map(lambda cmd: _run(cmd, name), cmds))
+    return jobs
+
+
+def _link(cc: str, flags: tuple, objects: list[Path], out: Path) -> None:
+    _run([cc, *flags[1], "-o", str(out), *map(str, objects), "-lm"], out.stem)
+
+
+def _documentation(cls, fmi_version: int = 2) -> str:
+    """The twin's documentation page, with what differs for the native build (and FMI 3.0)."""
     page = cls.documentation_html()
     runtime = re.compile(r"<p>FMI 2\.0 co-simulation FMU built with PythonFMU.*?</p>", re.S)
     status = re.compile(r"<h2>Status codes</h2><ul>.*?</ul>", re.S)
@@ -224,6 +267,25 @@ def _documentation(cls) -> str:
         "binaries for linux64 and win64, C sources in <code>sources/</code> for other "
         "platforms. Source of the physics: Lange, <i>Development of front suspension for an "
         "electric two-wheeled amphibious vehicle</i>, KTH 2015. All values SI.</p>", page, 1)
+    if fmi_version == 3:
+        page = page.replace("<p>FMI 2.0 co-simulation FMU, native", "<p>FMI 3.0 co-simulation "
+                            "FMU, native", 1).replace("linux64 and win64", "x86_64-linux and "
+                                                      "x86_64-windows", 1)
+        return status.sub(
+            "<h2>Status codes</h2><ul>"
+            "<li>The FMI 3.0 co-simulation state machine is enforced (no event mode: "
+            "fmi3ExitInitializationMode enters StepMode): a call in a state the standard does "
+            "not allow, a NULL pointer, an invalid value reference or nValues other than "
+            "nValueReferences is fmi3Error with a logged message, and the instance enters "
+            "Terminated (then only getters, FMU state functions, fmi3Reset and "
+            "fmi3FreeInstance are accepted).</li>"
+            "<li>Invalid parameter: fmi3ExitInitializationMode returns fmi3Error and logs the "
+            "parameter, value, unit and rule (the PythonFMU twin's message).</li>"
+            "<li>A step that cannot be computed, or would give a non-finite output: fmi3DoStep "
+            "returns fmi3Discard, state and outputs stay as before the step (the FMU stays in "
+            "StepMode: repeat the step with other inputs or restore an FMU state). h &lt;= 0, "
+            "NaN, Inf or a step past the stopTime: fmi3Error.</li>"
+            "<li>No NaN or Inf ever leaves the FMU.</li></ul>", page, 1)
     return status.sub(
         "<h2>Status codes</h2><ul>"
         "<li>The FMI 2.0 co-simulation state machine is enforced: a call in a state the "
@@ -257,8 +319,15 @@ def _check_win64_imports(dll: Path) -> None:
                          "KERNEL32 are allowed)")
 
 
-def build_one(name: str, fmu_dir: Path, force: bool = False, skip_win64: bool = False) -> Path:
-    """Build native FMU ``name`` into ``fmu_dir/<name>.fmu``, validated; return its path."""
+def build_one(name: str, fmu_dir: Path, force: bool = False, skip_win64: bool = False,
+              fmi_version: int = 2) -> Path:
+    """Build native FMU ``name`` (FMI ``fmi_version``) into ``fmu_dir/<name>.fmu``, validated."""
+    return build_twins(name, {fmi_version: Path(fmu_dir)}, force, skip_win64)[fmi_version]
+
+
+def build_twins(name: str, fmu_dirs: dict, force: bool = False,
+                skip_win64: bool = False) -> dict[int, Path]:
+    """Native FMU ``name`` for every FMI version in ``fmu_dirs`` ({version: folder})."""
     import build_fmus
 
     if name not in models():
@@ -272,18 +341,24 @@ def build_one(name: str, fmu_dir: Path, force: bool = False, skip_win64: bool = 
             raise
         except Exception as exc:
             raise BuildError(f"{name}: generating resources failed: {exc}") from exc
-        return build_fmu(cls, MODELS_DIR / f"{name}.c", fmu_dir, resources, force=force,
-                         skip_win64=skip_win64)
+        return build_fmus_of(cls, MODELS_DIR / f"{name}.c", fmu_dirs, resources, force=force,
+                             skip_win64=skip_win64)
 
 
 def build_fmu(cls, model_c: Path, fmu_dir: Path, resources: list[Path] = (), force: bool = False,
-              skip_win64: bool = False) -> Path:
-    """The native FMU of declaration ``cls`` (a NewtFmuBase subclass) with equations
-    ``model_c`` into ``fmu_dir/<cls.__name__>.fmu`` (also for test models); its path."""
-    from fmpy import read_model_description
-    from fmpy.validation import validate_fmu
+              skip_win64: bool = False, fmi_version: int = 2) -> Path:
+    """The native FMU (FMI ``fmi_version``) of declaration ``cls`` (a NewtFmuBase subclass)
+    with equations ``model_c`` into ``fmu_dir/<cls.__name__>.fmu`` (also for test models)."""
+    return build_fmus_of(cls, model_c, {fmi_version: Path(fmu_dir)}, resources, force,
+                         skip_win64)[fmi_version]
 
-    from newt_fmu_base import fmu_guid, model_description
+
+def build_fmus_of(cls, model_c: Path, fmu_dirs: dict, resources: list[Path] = (),
+                  force: bool = False, skip_win64: bool = False) -> dict[int, Path]:
+    """The native FMUs of ``cls`` with equations ``model_c``, one per FMI version in
+    ``fmu_dirs`` ({version: folder}): each C file compiled once per platform, linked per
+    version; every FMU validated; up-to-date FMUs (same GUID, valid) are kept."""
+    from newt_fmu_base import fmu_guid
 
     name = cls.__name__
     resources = list(resources)
@@ -292,67 +367,131 @@ def build_fmu(cls, model_c: Path, fmu_dir: Path, resources: list[Path] = (), for
     if not skip_win64 and not shutil.which(MINGW):
         raise BuildError(f"{MINGW} not found: install the win64 cross-compiler (Debian/Ubuntu: "
                          "apt-get install gcc-mingw-w64-x86-64) or build with --skip-win64")
-    fmu_dir = Path(fmu_dir)
-    fmu_dir.mkdir(parents=True, exist_ok=True)
-    dest = fmu_dir / f"{name}.fmu"
+    for v in fmu_dirs:
+        source_files(model_c, v)  # an unknown version is refused here
     bid = build_id(model_c, cls, interface_header(cls), resources, compilers)
     guid = fmu_guid(name, bid, "native")
-    if dest.exists() and not force:
-        try:
-            if read_model_description(str(dest), validate=False).guid == guid \
-                    and not validate_fmu(str(dest)):
-                return dest
-        except Exception:
-            pass  # unreadable old file: rebuild
+    dests = {v: Path(d) / f"{name}.fmu" for v, d in fmu_dirs.items()}
+    todo = [v for v, dest in dests.items() if force or not _up_to_date(dest, guid)]
+    if not todo:
+        return dests
     with tempfile.TemporaryDirectory(prefix=f"newt_native_{name}_") as tmp:
         tmp = Path(tmp)
-        root = tmp / "fmu"
-        src = root / "sources"
-        src.mkdir(parents=True)
-        for p in source_files(model_c):
+        src = tmp / "src"
+        src.mkdir()
+        for p in source_files(model_c, None):
             shutil.copy2(p, src / p.name)
         (src / "model_interface.h").write_text(interface_header(cls, guid))
-        c_files = sorted(p.name for p in src.glob("*.c"))
-        md = model_description(
-            cls, guid=guid, needs_execution_tool=False, log_categories=LOG_CATEGORIES,
-            generation_tool=f"Newt build_native.py (C99, fmus_native; build {bid[:12]})",
-            source_files=c_files)
-        _write_xml(md, root / "modelDescription.xml")
-        (root / "documentation").mkdir()
-        (root / "documentation" / "index.html").write_text(_documentation(cls), encoding="utf-8")
-        if resources:
-            (root / "resources").mkdir()
-            for p in resources:
-                shutil.copy2(p, root / "resources" / p.name)
-        (root / "binaries" / "linux64").mkdir(parents=True)
-        _compile(cc, LINUX_FLAGS, src, root / "binaries" / "linux64" / f"{name}.so")
+        entries = {ENTRY[v] for v in ENTRY}
+        binaries = {}  # (version, platform index) -> built library
+        toolchains = [(cc, LINUX_FLAGS, ".so")]
         if not skip_win64:
-            (root / "binaries" / "win64").mkdir(parents=True)
-            dll = root / "binaries" / "win64" / f"{name}.dll"
-            _compile(MINGW, WIN64_FLAGS, src, dll)
-            _check_win64_imports(dll)
-        tmp_fmu = tmp / f"{name}.fmu"
-        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
-            for p in sorted(root.rglob("*")):
-                if p.is_file():
-                    zf.write(p, p.relative_to(root).as_posix())
-        problems = validate_fmu(str(tmp_fmu))
-        if problems:
-            raise BuildError(f"{name}: validation failed:\n  " + "\n  ".join(problems))
-        shutil.move(str(tmp_fmu), dest)
-    return dest
+            toolchains.append((MINGW, WIN64_FLAGS, ".dll"))
+        for k, (ccx, flags, ext) in enumerate(toolchains):
+            objs = _compile(ccx, flags, src, tmp / f"obj{k}", name)
+            common = [o for c, o in objs.items() if c not in entries]
+            for v in todo:
+                lib = tmp / f"lib{k}_{v}" / (name + ext)
+                lib.parent.mkdir()
+                _link(ccx, flags, sorted(common + [objs[ENTRY[v]]]), lib)
+                if ext == ".dll":
+                    _check_win64_imports(lib)
+                binaries[v, k] = lib
+        for v in todo:
+            _pack(cls, model_c, v, src, {PLATFORMS[v][k]: lib for (w, k), lib in binaries.items()
+                                         if w == v}, resources, guid, bid, tmp, dests[v])
+    return dests
+
+
+def _up_to_date(dest: Path, guid: str) -> bool:
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    if not dest.exists():
+        return False
+    try:
+        return read_model_description(str(dest), validate=False).guid == guid \
+            and not validate_fmu(str(dest))
+    except Exception:
+        return False  # unreadable old file: rebuild
+
+
+def _pack(cls, model_c: Path, fmi_version: int, src: Path, binaries: dict, resources, guid: str,
+          bid: str, tmp: Path, dest: Path) -> None:
+    """Zip, validate and move the FMI ``fmi_version`` FMU of ``cls`` to ``dest``."""
+    from fmpy.validation import validate_fmu
+
+    import fmi3_description
+    from newt_fmu_base import model_description
+
+    name = cls.__name__
+    root = tmp / f"fmu{fmi_version}"
+    (root / "sources").mkdir(parents=True)
+    for p in source_files(model_c, fmi_version):
+        shutil.copy2(src / p.name, root / "sources" / p.name)
+    shutil.copy2(src / "model_interface.h", root / "sources" / "model_interface.h")
+    c_files = sorted(p.name for p in (root / "sources").glob("*.c"))
+    categories = {k: text.replace("fmi2", f"fmi{fmi_version}")
+                  for k, text in LOG_CATEGORIES.items()}
+    md = model_description(
+        cls, guid=guid, needs_execution_tool=False, log_categories=categories,
+        generation_tool=f"Newt build_native.py (C99, fmus_native; build {bid[:12]})",
+        source_files=c_files)
+    if fmi_version == 3:
+        md = fmi3_description.model_description(md)
+        _write_xml(fmi3_description.build_description(name, c_files, "-ffp-contract=off"),
+                   root / "sources" / "buildDescription.xml")
+    _write_xml(md, root / "modelDescription.xml")
+    (root / "documentation").mkdir()
+    (root / "documentation" / "index.html").write_text(_documentation(cls, fmi_version),
+                                                      encoding="utf-8")
+    if resources:
+        (root / "resources").mkdir()
+        for p in resources:
+            shutil.copy2(p, root / "resources" / p.name)
+    for platform, lib in binaries.items():
+        (root / "binaries" / platform).mkdir(parents=True)
+        shutil.copy2(lib, root / "binaries" / platform / lib.name)
+    tmp_fmu = tmp / f"{name}-fmi{fmi_version}.fmu"
+    with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        for p in sorted(root.rglob("*")):
+            if p.is_file():
+                zf.write(p, p.relative_to(root).as_posix())
+    problems = validate_fmu(str(tmp_fmu))
+    if problems:
+        raise BuildError(f"{name} (FMI {fmi_version}.0): validation failed:\n  " +
+                         "\n  ".join(problems))
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(tmp_fmu), dest)
+
+
+def build_sets(out_dir, only=None, force: bool = False, skip_win64: bool = False,
+               versions=FMI_VERSIONS) -> dict[int, dict[str, Path]]:
+    """Build (or reuse up-to-date) native FMUs of every FMI version in ``versions`` into
+    ``out_dir/fmus-native`` (2) and ``out_dir/fmus-native-fmi3`` (3); {version: {name: path}}.
+    The models are built JOBS at a time. Raises :class:`BuildError` naming the FMU and why."""
+    names = models() if not only else list(only)
+    dirs = {v: Path(out_dir) / FMU_DIRS[v] for v in versions}
+    with ThreadPoolExecutor(JOBS) as pool:
+        built = dict(zip(names, pool.map(lambda n: build_twins(n, dirs, force, skip_win64),
+                                         names), strict=True))
+    return {v: {n: built[n][v] for n in names} for v in versions}
 
 
 def build_all(out_dir, only=None, force: bool = False, skip_win64: bool = False) -> dict[str, Path]:
-    """Build (or reuse up-to-date) native FMUs into ``out_dir/fmus-native``; {name: path}.
+    """Build (or reuse up-to-date) FMI 2.0 native FMUs into ``out_dir/fmus-native``; {name: path}.
 
     ``only``: names to build (default: every model in fmus_native/models); ``skip_win64``:
     linux64 only (for machines without the cross-compiler; say so where it is used).
     Raises :class:`BuildError` naming the FMU and the reason.
     """
-    names = models() if not only else list(only)
-    fmu_dir = Path(out_dir) / "fmus-native"
-    return {n: build_one(n, fmu_dir, force=force, skip_win64=skip_win64) for n in names}
+    return build_sets(out_dir, only, force, skip_win64, versions=(2,))[2]
+
+
+def build_all_fmi3(out_dir, only=None, force: bool = False,
+                   skip_win64: bool = False) -> dict[str, Path]:
+    """:func:`build_all` for the FMI 3.0 twins (``out_dir/fmus-native-fmi3``)."""
+    return build_sets(out_dir, only, force, skip_win64, versions=(3,))[3]
 
 
 def main(argv=None) -> int:
@@ -363,14 +502,18 @@ def main(argv=None) -> int:
     parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
     parser.add_argument("--skip-win64", action="store_true",
                         help="no win64 binary (when the mingw-w64 cross-compiler is missing)")
+    parser.add_argument("--fmi", action="append", type=int, choices=FMI_VERSIONS,
+                        help="FMI version to build (repeatable; default both)")
     args = parser.parse_args(argv)
     try:
-        paths = build_all(args.out, only=args.only, force=args.force, skip_win64=args.skip_win64)
+        sets = build_sets(args.out, only=args.only, force=args.force, skip_win64=args.skip_win64,
+                          versions=tuple(args.fmi or FMI_VERSIONS))
     except BuildError as exc:
         print(f"build_native: FAILED: {exc}", file=sys.stderr)
         return 1
-    for name, path in paths.items():
-        print(f"{name:<18} {path.stat().st_size / 1024:>7.1f}kB  {path}")
+    for v, paths in sets.items():
+        for name, path in paths.items():
+            print(f"{name:<18} FMI {v}.0 {path.stat().st_size / 1024:>7.1f}kB  {path}")
     return 0
 
 

@@ -1,6 +1,6 @@
-/* newt_fmustate.c - fmi2Get/Set/FreeFMUstate and the serialized form: bitwise copies of
- * the values, the model state, the time, the mode and the latched error. Part of the FMI
- * layer. */
+/* newt_fmustate.c - Get/Set/Free FMU state and the serialized form: bitwise copies of the
+ * values, the model state, the time, the mode and the latched error. Part of the
+ * version-neutral FMI layer (the same serialized bytes in FMI 2.0 and FMI 3.0). */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 printf instead of msvcrt's */
 #endif
@@ -41,7 +41,7 @@ static Snapshot *snapshot_new(void)
     return s;
 }
 
-static Snapshot *snapshot_of(fmi2FMUstate p)
+static Snapshot *snapshot_of(void *p)
 {
     Snapshot *s = (Snapshot *)p;
     return s && s->magic == SNAP_MAGIC && s->guid && strcmp(s->guid, MODEL_GUID) == 0 ? s : NULL;
@@ -71,20 +71,19 @@ static int copy_latched(char **dst, const char *src)
     return 0;
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+NlStatus nl_get_fmu_state(NewtInstance *inst, const char *fname, void **FMUstate)
 {
     struct NewtLayer *L;
     Snapshot *s;
-    ENTER("fmi2GetFMUstate", S_ANY);
-    NOT_NULL(FMUstate, "fmi2GetFMUstate");
+    NOT_NULL(FMUstate, fname);
     L = inst->layer;
     s = snapshot_of(*FMUstate); /* an earlier state of ours is updated in place */
-    if (!s && *FMUstate) return nl_fail(inst, "fmi2GetFMUstate: *FMUstate is not NULL and not an "
-                                     "FMU state of " MODEL_NAME);
-    if (!s && !(s = snapshot_new())) return nl_fail(inst, "fmi2GetFMUstate: out of memory");
+    if (!s && *FMUstate) return nl_fail(inst, "%s: *FMUstate is not NULL and not an FMU state of "
+                                        MODEL_NAME, fname);
+    if (!s && !(s = snapshot_new())) return nl_fail(inst, "%s: out of memory", fname);
     if (copy_strings(s->s, inst->s) != 0 || copy_latched(&s->latched, L->latched) != 0) {
         if (!*FMUstate) snapshot_free(s);
-        return nl_fail(inst, "fmi2GetFMUstate: out of memory");
+        return nl_fail(inst, "%s: out of memory", fname);
     }
     s->st = L->st;
     s->dirty = L->dirty;
@@ -96,20 +95,19 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     memcpy(s->i, inst->i, sizeof s->i);
     if (MODEL_STATE_SIZE) memcpy(s->state, inst->state, MODEL_STATE_SIZE);
     *FMUstate = s;
-    return fmi2OK;
+    return NL_OK;
 }
 
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+NlStatus nl_set_fmu_state(NewtInstance *inst, const char *fname, void *FMUstate)
 {
     struct NewtLayer *L;
     Snapshot *s;
-    ENTER("fmi2SetFMUstate", S_ANY);
     L = inst->layer;
     s = snapshot_of(FMUstate);
-    if (!s) return nl_fail(inst, "fmi2SetFMUstate: not an FMU state of " MODEL_NAME " (%s)",
-                        FMUstate ? "foreign or freed" : "NULL");
+    if (!s) return nl_fail(inst, "%s: not an FMU state of " MODEL_NAME " (%s)", fname,
+                           FMUstate ? "foreign or freed" : "NULL");
     if (copy_strings(inst->s, s->s) != 0 || copy_latched(&L->latched, s->latched) != 0)
-        return nl_fail(inst, "fmi2SetFMUstate: out of memory");
+        return nl_fail(inst, "%s: out of memory", fname);
     memcpy(inst->r, s->r, sizeof inst->r);
     memcpy(inst->i, s->i, sizeof inst->i);
     if (MODEL_STATE_SIZE) memcpy(inst->state, s->state, MODEL_STATE_SIZE);
@@ -128,24 +126,23 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         if (nl_build(inst) != 0) {
             /* a state with a latched error (e.g. a failed initialisation) need not build */
             memcpy(inst->r, r, sizeof r);
-            if (L->latched) return fmi2OK;
-            return nl_fail(inst, "fmi2SetFMUstate failed: %s", L->msg);
+            if (L->latched) return NL_OK;
+            return nl_fail(inst, "%s failed: %s", fname, L->msg);
         }
         memcpy(inst->r, r, sizeof r); /* calculated parameters exactly as saved */
     }
-    return fmi2OK;
+    return NL_OK;
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+NlStatus nl_free_fmu_state(NewtInstance *inst, const char *fname, void **FMUstate)
 {
-    ENTER("fmi2FreeFMUstate", S_ANY);
-    NOT_NULL(FMUstate, "fmi2FreeFMUstate");
-    if (!*FMUstate) return fmi2OK;
+    NOT_NULL(FMUstate, fname);
+    if (!*FMUstate) return NL_OK;
     if (!snapshot_of(*FMUstate))
-        return nl_fail(inst, "fmi2FreeFMUstate: not an FMU state of " MODEL_NAME);
+        return nl_fail(inst, "%s: not an FMU state of " MODEL_NAME, fname);
     snapshot_free((Snapshot *)*FMUstate);
     *FMUstate = NULL;
-    return fmi2OK;
+    return NL_OK;
 }
 
 /* Serialized form (little endian): "NEWTFMU" + format byte, u64 total size, u32 + GUID,
@@ -256,40 +253,40 @@ static size_t serialized_size(const Snapshot *s)
     return b.pos;
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+NlStatus nl_serialized_size(NewtInstance *inst, const char *fname, void *FMUstate,
+                            size_t *size)
 {
     Snapshot *s;
-    ENTER("fmi2SerializedFMUstateSize", S_ANY);
-    NOT_NULL(size, "fmi2SerializedFMUstateSize");
+    NOT_NULL(size, fname);
     if (!(s = snapshot_of(FMUstate)))
-        return nl_fail(inst, "fmi2SerializedFMUstateSize: not an FMU state of " MODEL_NAME);
+        return nl_fail(inst, "%s: not an FMU state of " MODEL_NAME, fname);
     *size = serialized_size(s);
-    return fmi2OK;
+    return NL_OK;
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
-                                 fmi2Byte serializedState[], size_t size)
+NlStatus nl_serialize(NewtInstance *inst, const char *fname, void *FMUstate,
+                      unsigned char *serializedState, size_t size)
 {
     Snapshot *s;
     Bytes b = {NULL, NULL, 0, 0, 0};
     size_t need;
-    ENTER("fmi2SerializeFMUstate", S_ANY);
-    NOT_NULL(serializedState, "fmi2SerializeFMUstate");
+    NOT_NULL(serializedState, fname);
     if (!(s = snapshot_of(FMUstate)))
-        return nl_fail(inst, "fmi2SerializeFMUstate: not an FMU state of " MODEL_NAME);
+        return nl_fail(inst, "%s: not an FMU state of " MODEL_NAME, fname);
     need = serialized_size(s);
     if (size < need)
-        return nl_fail(inst, "fmi2SerializeFMUstate: size = %lu is too small (need %lu)",
-                    (unsigned long)size, (unsigned long)need);
-    b.p = (unsigned char *)serializedState;
+        return nl_fail(inst, "%s: size = %lu is too small (need %lu)", fname,
+                       (unsigned long)size, (unsigned long)need);
+    b.p = serializedState;
     serialize(&b, s, need);
-    return fmi2OK;
+    return NL_OK;
 }
 
+/* one of the states this FMI version has (FMI 3.0 has no stepFailed) */
 static int valid_state(int st)
 {
-    return st == S_INST || st == S_INIT || st == S_STEP || st == S_FAILED || st == S_TERM ||
-           st == S_ERROR;
+    return (st == S_INST || st == S_INIT || st == S_STEP || st == S_FAILED || st == S_TERM ||
+            st == S_ERROR) && (st & NL_STATES);
 }
 
 /* parse into s; NULL or the reason the data is refused */
@@ -348,25 +345,24 @@ static const char *deserialize(Bytes *b, Snapshot *s)
     return NULL;
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
-                                   size_t size, fmi2FMUstate *FMUstate)
+NlStatus nl_deserialize(NewtInstance *inst, const char *fname,
+                        const unsigned char *serializedState, size_t size, void **FMUstate)
 {
     Snapshot *s;
     const char *why;
     Bytes b = {NULL, NULL, 0, 0, 0};
-    ENTER("fmi2DeSerializeFMUstate", S_ANY);
-    NOT_NULL(serializedState, "fmi2DeSerializeFMUstate");
-    NOT_NULL(FMUstate, "fmi2DeSerializeFMUstate");
-    if (!(s = snapshot_new())) return nl_fail(inst, "fmi2DeSerializeFMUstate: out of memory");
-    b.in = (const unsigned char *)serializedState;
+    NOT_NULL(serializedState, fname);
+    NOT_NULL(FMUstate, fname);
+    if (!(s = snapshot_new())) return nl_fail(inst, "%s: out of memory", fname);
+    b.in = serializedState;
     b.size = size;
     why = deserialize(&b, s);
     if (why) {
         snapshot_free(s);
-        return nl_fail(inst, "fmi2DeSerializeFMUstate: the %lu bytes are not a serialized state "
-                    "of this " MODEL_NAME " build (%s)", (unsigned long)size, why);
+        return nl_fail(inst, "%s: the %lu bytes are not a serialized state of this " MODEL_NAME
+                       " build (%s)", fname, (unsigned long)size, why);
     }
     *FMUstate = s;
-    return fmi2OK;
+    return NL_OK;
 }
 

@@ -1,5 +1,6 @@
-/* newt_values.c - get/set with the variability and causality rules, (re)building the
- * model's cache, evaluating outputs with the NaN/Inf guard. Part of the FMI layer. */
+/* newt_values.c - the checks of get/set (variability and causality rules), (re)building the
+ * model's cache, evaluating outputs with the NaN/Inf guard. Part of the version-neutral FMI
+ * layer; the entry points (newt_fmi2.c, newt_fmi3.c) copy the values in their own types. */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 printf instead of msvcrt's */
 #endif
@@ -182,23 +183,23 @@ int nl_initialise(NewtInstance *inst)
     return 0;
 }
 
-/* Outputs up to date before a get (newt_fmu_base._refresh). fmi2Warning: in initialization
- * mode the parameters cannot be evaluated (yet); fmi2Error: evaluation after new inputs failed. */
-fmi2Status nl_refresh(NewtInstance *inst, const char *fname)
+/* Outputs up to date before a get (newt_fmu_base._refresh). Warning: in initialization mode
+ * the parameters cannot be evaluated (yet); Error: evaluation after new inputs failed. */
+NlStatus nl_refresh(NewtInstance *inst, const char *fname)
 {
     struct NewtLayer *L = inst->layer;
-    if (!L->dirty || L->st == S_ERROR) return fmi2OK;
+    if (!L->dirty || L->st == S_ERROR || L->st == S_INST) return NL_OK;
     nl_save_values(inst);
     L->dirty = 0;
     if (L->st == S_INIT) {
-        if (nl_initialise(inst) == 0) return fmi2OK;
+        if (nl_initialise(inst) == 0) return NL_OK;
         nl_restore_values(inst);
-        nl_log_msg(inst, fmi2Warning, "%s: outputs not available yet: %s", inst->instance_name,
+        nl_log_msg(inst, NL_WARNING, "%s: outputs not available yet: %s", inst->instance_name,
                 L->msg);
-        return fmi2Warning;
+        return NL_WARNING;
     }
     L->msg[0] = '\0';
-    if (nl_evaluate(inst) == 0) return fmi2OK;
+    if (nl_evaluate(inst) == 0) return NL_OK;
     nl_restore_values(inst);
     return nl_fail(inst, "%s: evaluating the outputs for the new inputs failed: %s", fname, L->msg);
 }
@@ -206,15 +207,24 @@ fmi2Status nl_refresh(NewtInstance *inst, const char *fname)
 static const char *TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
 static const char *CAUSALITY_NAMES[] = {"parameter", "calculatedParameter", "input", "output"};
 
-/* 0 if every vr is a variable of type t that can be read (set = 0) or set now (set = 1) */
-static int check_refs(NewtInstance *inst, const char *fname, const fmi2ValueReference vr[],
-                      size_t nvr, NewtType t, int set)
+/* 0 if every vr is a variable of type t that can be read (set = 0) or set now (set = 1). In
+ * Instantiated (FMI 3.0 allows a get there) only the variables with a start value can be read:
+ * the others have no value before the initialisation. */
+static int check_refs(NewtInstance *inst, const char *fname, const NlRef vr[], size_t nvr,
+                      NewtType t, int set)
 {
     size_t k;
     for (k = 0; k < nvr; k++) {
         const NewtVariable *v;
         int ok;
-        if (vr[k] >= (fmi2ValueReference)NVARS) {
+        if (NL_HAS_TIME && vr[k] == NL_TIME_VR) {
+            if (t == NEWT_REAL && !set) continue;
+            nl_fail(inst, "%s: valueReference %u ('time', the independent variable) is not a %s "
+                    "%s variable", fname, (unsigned)vr[k], set ? "settable now" : "readable",
+                    TYPE_NAMES[t]);
+            return -1;
+        }
+        if (vr[k] >= (NlRef)NVARS) {
             nl_fail(inst, "%s: valueReference %u does not exist", fname, (unsigned)vr[k]);
             return -1;
         }
@@ -223,6 +233,13 @@ static int check_refs(NewtInstance *inst, const char *fname, const fmi2ValueRefe
         if (ok && set) {
             ok = v->causality == NEWT_INPUT ||
                  (v->causality == NEWT_PARAMETER && inst->layer->st != S_STEP);
+        }
+        if (ok && !set && inst->layer->st == S_INST && v->causality != NEWT_INPUT &&
+            v->causality != NEWT_PARAMETER) {
+            nl_fail(inst, "%s: valueReference %u ('%s', %s %s) has no value before the "
+                    "initialisation", fname, (unsigned)vr[k], v->name, TYPE_NAMES[v->type],
+                    CAUSALITY_NAMES[v->causality]);
+            return -1;
         }
         if (!ok) {
             nl_fail(inst, "%s: valueReference %u ('%s', %s %s) is not a %s %s variable", fname,
@@ -234,68 +251,60 @@ static int check_refs(NewtInstance *inst, const char *fname, const fmi2ValueRefe
     return 0;
 }
 
-#define GETTER(fname, T, ftype, expr)                                                         \
-    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,                \
-                     ftype value[])                                                           \
-    {                                                                                         \
-        fmi2Status status;                                                                    \
-        size_t k;                                                                             \
-        ENTER(#fname, S_GET);                                                                 \
-        if (nvr == 0) return fmi2OK;                                                          \
-        NOT_NULL(vr, #fname);                                                                 \
-        NOT_NULL(value, #fname);                                                              \
-        if (check_refs(inst, #fname, vr, nvr, T, 0) != 0) return fmi2Error;                   \
-        status = nl_refresh(inst, #fname);                                                       \
-        if (status == fmi2Error) return status;                                               \
-        for (k = 0; k < nvr; k++) value[k] = expr;                                            \
-        return status;                                                                        \
-    }
+NlStatus nl_get_check(NewtInstance *inst, const char *fname, const NlRef vr[], size_t nvr,
+                      const void *value, NewtType t)
+{
+    if (nvr == 0) return NL_OK;
+    NOT_NULL(vr, fname);
+    NOT_NULL(value, fname);
+    if (check_refs(inst, fname, vr, nvr, t, 0) != 0) return NL_ERROR;
+    return nl_refresh(inst, fname);
+}
 
-GETTER(fmi2GetReal, NEWT_REAL, fmi2Real, inst->r[vr[k]])
-GETTER(fmi2GetInteger, NEWT_INTEGER, fmi2Integer, inst->i[vr[k]])
-GETTER(fmi2GetBoolean, NEWT_BOOLEAN, fmi2Boolean, inst->i[vr[k]] ? fmi2True : fmi2False)
-GETTER(fmi2GetString, NEWT_STRING, fmi2String, inst->s[vr[k]])
+NlStatus nl_set_check(NewtInstance *inst, const char *fname, const NlRef vr[], size_t nvr,
+                      const void *value, NewtType t)
+{
+    if (nvr == 0) return NL_OK;
+    NOT_NULL(vr, fname);
+    NOT_NULL(value, fname);
+    if (check_refs(inst, fname, vr, nvr, t, 1) != 0) return NL_ERROR;
+    inst->layer->dirty = 1; /* the caller copies the values (it cannot fail) */
+    return NL_OK;
+}
 
-#define SETTER(fname, T, ftype, assign)                                                       \
-    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,                \
-                     const ftype value[])                                                     \
-    {                                                                                         \
-        size_t k;                                                                             \
-        ENTER(#fname, S_SET);                                                                 \
-        if (nvr == 0) return fmi2OK;                                                          \
-        NOT_NULL(vr, #fname);                                                                 \
-        NOT_NULL(value, #fname);                                                              \
-        if (check_refs(inst, #fname, vr, nvr, T, 1) != 0) return fmi2Error;                   \
-        for (k = 0; k < nvr; k++) {                                                           \
-            assign;                                                                           \
-        }                                                                                     \
-        inst->layer->dirty = 1;                                                               \
-        return fmi2OK;                                                                        \
-    }
-
-SETTER(fmi2SetReal, NEWT_REAL, fmi2Real, inst->r[vr[k]] = value[k])
-SETTER(fmi2SetInteger, NEWT_INTEGER, fmi2Integer, inst->i[vr[k]] = value[k])
-SETTER(fmi2SetBoolean, NEWT_BOOLEAN, fmi2Boolean, inst->i[vr[k]] = value[k] != fmi2False)
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[])
+NlStatus nl_set_strings(NewtInstance *inst, const char *fname, const NlRef vr[], size_t nvr,
+                        const char *const value[])
 {
     size_t k;
-    ENTER("fmi2SetString", S_SET);
-    if (nvr == 0) return fmi2OK;
-    NOT_NULL(vr, "fmi2SetString");
-    NOT_NULL(value, "fmi2SetString");
-    if (check_refs(inst, "fmi2SetString", vr, nvr, NEWT_STRING, 1) != 0) return fmi2Error;
+    if (nvr == 0) return NL_OK;
+    NOT_NULL(vr, fname);
+    NOT_NULL(value, fname);
+    if (check_refs(inst, fname, vr, nvr, NEWT_STRING, 1) != 0) return NL_ERROR;
     for (k = 0; k < nvr; k++)
         if (!value[k])
-            return nl_fail(inst, "fmi2SetString: value[%u] must not be NULL", (unsigned)k);
+            return nl_fail(inst, "%s: value[%u] must not be NULL", fname, (unsigned)k);
     for (k = 0; k < nvr; k++) {
         char *d = nl_dup_str(value[k]);
-        if (!d) return nl_fail(inst, "fmi2SetString: out of memory");
+        if (!d) return nl_fail(inst, "%s: out of memory", fname);
         free(inst->s[vr[k]]);
         inst->s[vr[k]] = d;
     }
     inst->layer->dirty = 1;
-    return fmi2OK;
+    return NL_OK;
 }
 
+/* a get/set of a type the FMU declares no variable of (FMI 3.0's Float32, Int8, ... Binary) */
+NlStatus nl_no_such_type(NewtInstance *inst, const char *fname, const NlRef vr[], size_t nvr,
+                         const char *type_name)
+{
+    if (nvr == 0) return NL_OK;
+    NOT_NULL(vr, fname);
+    if (NL_HAS_TIME && vr[0] == NL_TIME_VR)
+        return nl_fail(inst, "%s: valueReference %u ('time', the independent variable) is not a "
+                       "%s variable (the FMU has none)", fname, (unsigned)vr[0], type_name);
+    if (vr[0] >= (NlRef)NVARS)
+        return nl_fail(inst, "%s: valueReference %u does not exist", fname, (unsigned)vr[0]);
+    return nl_fail(inst, "%s: valueReference %u ('%s', %s %s) is not a %s variable (the FMU has "
+                   "none)", fname, (unsigned)vr[0], VARS[vr[0]].name, TYPE_NAMES[VARS[vr[0]].type],
+                   CAUSALITY_NAMES[VARS[vr[0]].causality], type_name);
+}

@@ -55,8 +55,8 @@ def test_sources_and_binaries_are_complete(native_fmus):
 
 
 def test_log_categories_match_the_layer(native_fmus):
-    text = (build_native.FMI_DIR / "newt_fmi2.c").read_text()
-    body = re.search(r"CATEGORIES\[\] = \{(.*?)\};", text, re.S).group(1)
+    text = (build_native.FMI_DIR / "newt_instance.c").read_text()
+    body = re.search(r"CATEGORIES\[\w*\] = \{(.*?)\};", text, re.S).group(1)
     assert re.findall(r'"(\w+)"', body) == list(build_native.LOG_CATEGORIES)
     for path in native_fmus.values():
         md = read_model_description(str(path))
