@@ -315,7 +315,8 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument("--docs", metavar="PATH",
                         help="also regenerate the variable tables in PATH")
     parser.add_argument("--no-native", action="store_true",
-                        help="do not build the native (C) twins into OUT/fmus-native")
+                        help="do not build the native (C) twins into OUT/fmus-native and "
+                             "OUT/fmus-native-fmi3")
     parser.add_argument("--skip-win64", action="store_true",
                         help="native twins without the win64 DLL (no mingw-w64 cross-compiler)")
 
@@ -347,9 +348,10 @@ def native_builder():
     return build_native
 
 
-def build_native_from_args(args) -> dict[str, Path] | None:
-    """The native twins (``build_native.build_all``) as ``args`` say: ``{}`` with ``--no-native``
-    or when ``--only`` names no model that has a twin; None after printing the failure."""
+def build_native_from_args(args) -> dict[int, dict[str, Path]] | None:
+    """The native twins of both FMI versions (``build_native.build_sets``) as ``args`` say:
+    ``{2: {name: path}, 3: {name: path}}``, ``{}`` with ``--no-native`` or when ``--only`` names
+    no model that has a twin; None after printing the failure."""
     import os
     import shutil
 
@@ -369,13 +371,15 @@ def build_native_from_args(args) -> dict[str, Path] | None:
               "install gcc-mingw-w64-x86-64 for the win64 DLLs)", file=sys.stderr)
         skip_win64 = True
     try:
-        built = build_native.build_all(args.out, only=names, force=args.force,
-                                       skip_win64=skip_win64)
+        built = build_native.build_sets(args.out, only=names, force=args.force,
+                                        skip_win64=skip_win64)
     except build_native.BuildError as exc:
         print(f"build_native: FAILED: {exc}", file=sys.stderr)
         return None
-    for name, path in built.items():
-        print(f"{name + ' (native)':<27} {path.stat().st_size / 1024:>7.1f}kB  {path}")
+    for version, paths in built.items():
+        for name, path in paths.items():
+            label = f"{name} (native{', FMI 3.0' if version == 3 else ''})"
+            print(f"{label:<27} {path.stat().st_size / 1024:>7.1f}kB  {path}")
     return built
 
 

@@ -20,10 +20,11 @@ from newt_cosim import paths
 
 __all__ = ["load_build_fmus", "add_arguments", "add_parser", "run", "main"]
 
-_DESCRIPTION = ("Build the Newt FMUs into OUT/fmus and their native twins into OUT/fmus-native, "
-                "validate each with FMPy, and pack the SSPs into OUT/ssp (NewtFrontSuspension, "
-                "its native twin NewtFrontSuspension-native, NewtWithGyro, NewtHalfVehicle and "
-                "NewtHalfVehicle-native).")
+_DESCRIPTION = ("Build the Newt FMUs into OUT/fmus and their native twins into OUT/fmus-native "
+                "(FMI 2.0) and OUT/fmus-native-fmi3 (FMI 3.0), validate each with FMPy, and "
+                "pack the SSPs into OUT/ssp (NewtFrontSuspension, its native twins "
+                "NewtFrontSuspension-native and NewtFrontSuspension-fmi3, NewtWithGyro, "
+                "NewtHalfVehicle, NewtHalfVehicle-native and NewtHalfVehicle-fmi3).")
 
 
 def load_build_fmus():
@@ -52,7 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    """Build both FMU sets; unless ``--only``/``--no-ssp``, pack the SSPs into ``OUT/ssp``."""
+    """Build the FMU sets (PythonFMU, native FMI 2.0 and 3.0); unless ``--only``/``--no-ssp``,
+    pack the SSPs into ``OUT/ssp``."""
     from newt_cosim.ssp import pack
 
     build_fmus = load_build_fmus()
@@ -65,7 +67,8 @@ def run(args) -> int:
     if args.only or args.no_ssp:
         return 0
     try:
-        archives = pack.pack_all(fmus, args.out, native_paths=native)
+        archives = pack.pack_all(fmus, args.out, native_paths=native.get(2),
+                                 fmi3_paths=native.get(3))
     except Exception as exc:  # noqa: BLE001 - one clear line, not a trace
         print(f"build: SSP packing FAILED: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1

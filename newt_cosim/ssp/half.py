@@ -37,7 +37,7 @@ from newt_physics import parameters as P
 
 __all__ = ["DIR", "SSD_NAME", "BODY", "REAR_ROAD", "COMPONENTS", "CONNECTIONS", "SETS",
            "SWEEP_SET", "physics_set", "component_parameters", "ssd_text", "generated_files",
-           "default_ssp", "native_ssp", "fmu_names", "pack"]
+           "default_ssp", "native_ssp", "fmi3_ssp", "fmu_names", "pack"]
 
 DIR = SSD_NAME = "NewtHalfVehicle"
 BODY = "HalfVehicleBody"
@@ -153,6 +153,11 @@ def default_ssp(build: str | Path | None = None) -> Path:
 def native_ssp(build: str | Path | None = None) -> Path:
     """``BUILD/ssp/NewtHalfVehicle-native.ssp``: the same system over the native twins."""
     return default_ssp(build).with_name(f"{SSD_NAME}-native.ssp")
+
+
+def fmi3_ssp(build: str | Path | None = None) -> Path:
+    """``BUILD/ssp/NewtHalfVehicle-fmi3.ssp``: the same system over the FMI 3.0 native twins."""
+    return default_ssp(build).with_name(f"{SSD_NAME}-fmi3.ssp")
 
 
 def fmu_names() -> list[str]:

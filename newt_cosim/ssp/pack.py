@@ -19,7 +19,8 @@ from typing import Mapping
 from newt_cosim import paths
 from newt_cosim.ssp import generate
 
-__all__ = ["default_ssp", "native_ssp", "variant_ssp", "pack_ssp", "pack_variant_ssp", "pack_all"]
+__all__ = ["default_ssp", "native_ssp", "fmi3_ssp", "variant_ssp", "pack_ssp", "pack_variant_ssp",
+           "pack_all"]
 
 
 def default_ssp(build: str | Path | None = None) -> Path:
@@ -31,6 +32,12 @@ def default_ssp(build: str | Path | None = None) -> Path:
 def native_ssp(build: str | Path | None = None) -> Path:
     """``BUILD/ssp/NewtFrontSuspension-native.ssp``: the same system over the native twins."""
     return default_ssp(build).with_name(f"{generate.SSD_NAME}-native.ssp")
+
+
+def fmi3_ssp(build: str | Path | None = None) -> Path:
+    """``BUILD/ssp/NewtFrontSuspension-fmi3.ssp``: the same system over the FMI 3.0 native twins
+    (the SSD names no FMI version: the same SSD, FMI 3.0 FMUs in ``resources/``)."""
+    return default_ssp(build).with_name(f"{generate.SSD_NAME}-fmi3.ssp")
 
 
 def variant_ssp(build: str | Path | None = None) -> Path:
@@ -127,15 +134,19 @@ def pack_variant_ssp(fmu_paths: Mapping[str, str | Path], out: str | Path | None
 
 
 def pack_all(fmu_paths: Mapping[str, str | Path], build: str | Path | None = None,
-             native_paths: Mapping[str, str | Path] | None = None) -> list[Path]:
+             native_paths: Mapping[str, str | Path] | None = None,
+             fmi3_paths: Mapping[str, str | Path] | None = None) -> list[Path]:
     """The SSPs into ``BUILD/ssp/`` from the checkout's ``ssp/``: the Newt system, its native
-    twin (the same SSD over ``native_paths``, if every component has one), and the variants
-    whose extra FMU was built (GyroStabilizer, HalfVehicleBody; NewtHalfVehicle also over the
-    native twins if every one of its FMUs has one); return the archive paths."""
+    twin (the same SSD over ``native_paths``, if every component has one) and its FMI 3.0
+    native twin (over ``fmi3_paths``, likewise), and the variants whose extra FMU was built
+    (GyroStabilizer, HalfVehicleBody; NewtHalfVehicle also over the native and the FMI 3.0
+    twins if every one of its FMUs has one); return the archive paths."""
     build = Path(build) if build is not None else paths.build_dir()
     out = [pack_ssp(fmu_paths, default_ssp(build))]
     if native_paths and all(c in native_paths for c in generate.COMPONENTS):
         out.append(pack_ssp(native_paths, native_ssp(build)))
+    if fmi3_paths and all(c in fmi3_paths for c in generate.COMPONENTS):
+        out.append(pack_ssp(fmi3_paths, fmi3_ssp(build)))
     if generate.GYRO in fmu_paths:
         out.append(pack_variant_ssp(fmu_paths, variant_ssp(build)))
     from newt_cosim.ssp import half as ssp_half  # issue #15 variant, if HalfVehicleBody was built
@@ -144,6 +155,8 @@ def pack_all(fmu_paths: Mapping[str, str | Path], build: str | Path | None = Non
         out.append(ssp_half.pack(fmu_paths, ssp_half.default_ssp(build)))
     if native_paths and all(n in native_paths for n in ssp_half.fmu_names()):
         out.append(ssp_half.pack(native_paths, ssp_half.native_ssp(build)))
+    if fmi3_paths and all(n in fmi3_paths for n in ssp_half.fmu_names()):
+        out.append(ssp_half.pack(fmi3_paths, ssp_half.fmi3_ssp(build)))
     return out
 
 

@@ -1,5 +1,8 @@
 /* c_host.c - a plain C FMI 2.0 co-simulation host, as Simulink, Dymola, OMSimulator or a C++
  * master load an FMU: dlopen/LoadLibrary, the standard's callbacks, no Python in the process.
+ * Compiled with -DHOST_FMI3 it is the same host for FMI 3.0 co-simulation FMUs (GUID = the
+ * instantiationToken, RESOURCE_URI = the resources folder as a path): the same loop, the same
+ * options and output, the FMI 3.0 calls.
  *
  *   c_host LIBRARY GUID RESOURCE_URI [options]
  *     -n STEPS   doSteps per instance (default 1000)       -h STEP   step size (default 1e-3)
@@ -31,7 +34,11 @@
 #include <stdlib.h>
 #include <string.h>
 
+#ifdef HOST_FMI3
+#include "fmi3FunctionTypes.h"
+#else
 #include "fmi2FunctionTypes.h"
+#endif
 
 #ifdef _WIN32
 #include <windows.h>
@@ -64,6 +71,60 @@ static AnyFn lib_sym(Lib h, const char *name)
 #define MAX_INST 100000
 #define MAX_EXTRA 8
 
+#ifdef HOST_FMI3
+/* every FMI 3.0 function: each must be exported (also those of other interfaces) */
+static const char *const ALL_FUNCTIONS[] = {
+    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange",
+    "fmi3InstantiateCoSimulation", "fmi3InstantiateScheduledExecution", "fmi3FreeInstance",
+    "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3EnterEventMode",
+    "fmi3Terminate", "fmi3Reset", "fmi3GetFloat32", "fmi3GetFloat64", "fmi3GetInt8",
+    "fmi3GetUInt8", "fmi3GetInt16", "fmi3GetUInt16", "fmi3GetInt32", "fmi3GetUInt32",
+    "fmi3GetInt64", "fmi3GetUInt64", "fmi3GetBoolean", "fmi3GetString", "fmi3GetBinary",
+    "fmi3GetClock", "fmi3SetFloat32", "fmi3SetFloat64", "fmi3SetInt8", "fmi3SetUInt8",
+    "fmi3SetInt16", "fmi3SetUInt16", "fmi3SetInt32", "fmi3SetUInt32", "fmi3SetInt64",
+    "fmi3SetUInt64", "fmi3SetBoolean", "fmi3SetString", "fmi3SetBinary", "fmi3SetClock",
+    "fmi3GetNumberOfVariableDependencies", "fmi3GetVariableDependencies", "fmi3GetFMUState",
+    "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize",
+    "fmi3SerializeFMUState", "fmi3DeserializeFMUState", "fmi3GetDirectionalDerivative",
+    "fmi3GetAdjointDerivative", "fmi3EnterConfigurationMode", "fmi3ExitConfigurationMode",
+    "fmi3GetIntervalDecimal", "fmi3GetIntervalFraction", "fmi3GetShiftDecimal",
+    "fmi3GetShiftFraction", "fmi3SetIntervalDecimal", "fmi3SetIntervalFraction",
+    "fmi3SetShiftDecimal", "fmi3SetShiftFraction", "fmi3EvaluateDiscreteStates",
+    "fmi3UpdateDiscreteStates", "fmi3EnterContinuousTimeMode", "fmi3CompletedIntegratorStep",
+    "fmi3SetTime", "fmi3SetContinuousStates", "fmi3GetContinuousStateDerivatives",
+    "fmi3GetEventIndicators", "fmi3GetContinuousStates", "fmi3GetNominalsOfContinuousStates",
+    "fmi3GetNumberOfEventIndicators", "fmi3GetNumberOfContinuousStates", "fmi3EnterStepMode",
+    "fmi3GetOutputDerivatives", "fmi3DoStep", "fmi3ActivateModelPartition"};
+
+/* the FMI 2.0 names of the loop below, in FMI 3.0 */
+#define FMI_PREFIX "fmi3"
+typedef fmi3Instance fmi2Component;
+typedef fmi3Status fmi2Status;
+typedef fmi3ValueReference fmi2ValueReference;
+typedef fmi3Float64 fmi2Real;
+typedef fmi3Boolean fmi2Boolean;
+typedef fmi3String fmi2String;
+#define fmi2OK fmi3OK
+#define fmi2True fmi3True
+#define fmi2False fmi3False
+#define fmi2Pending fmi3Fatal
+
+typedef struct {
+    fmi3GetVersionTYPE *getVersion;
+    fmi3InstantiateCoSimulationTYPE *instantiate;
+    fmi3FreeInstanceTYPE *freeInstance;
+    fmi3EnterInitializationModeTYPE *enterInit;
+    fmi3ExitInitializationModeTYPE *exitInit;
+    fmi3TerminateTYPE *terminate;
+    fmi3DoStepTYPE *doStep;
+    fmi3SetFloat64TYPE *setReal;
+    fmi3GetFloat64TYPE *getReal;
+    fmi3GetInt32TYPE *getInteger;
+    fmi3GetBooleanTYPE *getBoolean;
+    fmi3GetStringTYPE *getString;
+} Api;
+#else
+#define FMI_PREFIX "fmi2"
 /* every FMI 2.0 co-simulation function: each must be exported */
 static const char *const ALL_FUNCTIONS[] = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
@@ -92,6 +153,7 @@ typedef struct {
     fmi2GetBooleanTYPE *getBoolean;
     fmi2GetStringTYPE *getString;
 } Api;
+#endif
 
 typedef struct {
     unsigned int vr;
@@ -118,6 +180,15 @@ typedef struct {
 static const char *const STATUS_NAMES[] = {"OK", "Warning", "Discard", "Error", "Fatal",
                                            "Pending"};
 
+#ifdef HOST_FMI3
+static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
+                   fmi3String message)
+{
+    fprintf(stderr, "[%s] %s %s: %s\n", status <= fmi3Fatal ? STATUS_NAMES[status] : "?",
+            env ? (const char *)env : "(null)", category ? category : "",
+            message ? message : "");
+}
+#else
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...)
 {
@@ -130,10 +201,11 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     va_end(ap);
     fputc('\n', stderr);
 }
+#endif
 
 static int fail(const char *what, fmi2Status status)
 {
-    fprintf(stderr, "c_host: %s returned fmi2%s\n", what,
+    fprintf(stderr, "c_host: %s returned " FMI_PREFIX "%s\n", what,
             (unsigned)status <= fmi2Pending ? STATUS_NAMES[status] : "?");
     return 2;
 }
@@ -191,6 +263,42 @@ static double heap_bytes(void)
     } while (0)
 
 /* a cast from void (*)(void) to another function pointer type is well defined */
+#ifdef HOST_FMI3
+#define LOAD(field, fn) api->field = (fmi3##fn##TYPE *)lib_sym(lib, "fmi3" #fn)
+
+static int start(const Api *api, const Options *o, const char *name, fmi2Component *c)
+{
+    /* the instance name is the logger's environment (FMI 3.0 passes no name) */
+    static char names[16 + MAX_EXTRA][32];
+    static int next;
+    char *env = names[next++ % (16 + MAX_EXTRA)];
+    snprintf(env, sizeof names[0], "%s", name);
+    *c = api->instantiate(name, o->guid, o->resources, fmi3False, fmi3False, fmi3False,
+                          fmi3False, NULL, 0, env, logger, NULL);
+    if (!*c) {
+        fprintf(stderr, "c_host: fmi3InstantiateCoSimulation returned NULL\n");
+        return 2;
+    }
+    CHECK(api->enterInit(*c, fmi3False, 0.0, 0.0, fmi3False, 0.0), "fmi3EnterInitializationMode");
+    CHECK(api->exitInit(*c), "fmi3ExitInitializationMode");
+    return 0;
+}
+
+static fmi3Status do_step(const Api *api, fmi3Instance c, double t, double h)
+{
+    fmi3Boolean event, terminate, early;
+    fmi3Float64 reached;
+    fmi3Status st = api->doStep(c, t, h, fmi3True, &event, &terminate, &early, &reached);
+    if (st == fmi3OK && (event || terminate || early || reached != t + h)) {
+        fprintf(stderr, "c_host: fmi3DoStep(t = %g, h = %g): event %d, terminate %d, early %d, "
+                "lastSuccessfulTime %.17g\n", t, h, event, terminate, early, reached);
+        return fmi3Error;
+    }
+    return st;
+}
+#define SET_REAL(api, c, vr, n, v) (api)->setReal(c, vr, n, v, n)
+#define GET(api, fn, c, vr, n, v) (api)->fn(c, vr, n, v, n)
+#else
 #define LOAD(field, fn) api->field = (fmi2##fn##TYPE *)lib_sym(lib, "fmi2" #fn)
 
 static fmi2CallbackFunctions CALLBACKS = {logger, calloc, free, NULL, NULL};
@@ -209,20 +317,33 @@ static int start(const Api *api, const Options *o, const char *name, fmi2Compone
     return 0;
 }
 
+static fmi2Status do_step(const Api *api, fmi2Component c, double t, double h)
+{
+    return api->doStep(c, t, h, fmi2True);
+}
+#define SET_REAL(api, c, vr, n, v) (api)->setReal(c, vr, n, v)
+#define GET(api, fn, c, vr, n, v) (api)->fn(c, vr, n, v)
+#endif
+
 /* set the inputs for time t, step, read every output; print them if print */
 static int step(const Api *api, const Options *o, fmi2Component c, double t, int print)
 {
     double r[MAX_IO];
+#ifdef HOST_FMI3
+    fmi3Int32 iv[MAX_IO];
+    int j;
+#else
     int iv[MAX_IO], j;
+#endif
     fmi2Boolean bv[MAX_IO];
     fmi2String sv[MAX_IO];
     for (j = 0; j < o->n_in; j++) {
         fmi2Real u = o->in[j].base + o->in[j].amp * sin(2.0 * 3.14159265358979323846 * t);
-        CHECK(api->setReal(c, &o->in[j].vr, 1, &u), "fmi2SetReal");
+        CHECK(SET_REAL(api, c, &o->in[j].vr, 1, &u), FMI_PREFIX "SetReal");
     }
-    CHECK(api->doStep(c, t, o->h, fmi2True), "fmi2DoStep");
+    CHECK(do_step(api, c, t, o->h), FMI_PREFIX "DoStep");
     if (o->n_out[0]) {
-        CHECK(api->getReal(c, o->out[0], (size_t)o->n_out[0], r), "fmi2GetReal");
+        CHECK(GET(api, getReal, c, o->out[0], (size_t)o->n_out[0], r), FMI_PREFIX "GetReal");
         for (j = 0; j < o->n_out[0]; j++)
             if (!isfinite(r[j])) {
                 fprintf(stderr, "c_host: Real vr %u is %g at t = %g\n", o->out[0][j], r[j], t);
@@ -230,17 +351,20 @@ static int step(const Api *api, const Options *o, fmi2Component c, double t, int
             }
     }
     if (o->n_out[1])
-        CHECK(api->getInteger(c, o->out[1], (size_t)o->n_out[1], iv), "fmi2GetInteger");
+        CHECK(GET(api, getInteger, c, o->out[1], (size_t)o->n_out[1], iv),
+              FMI_PREFIX "GetInteger");
     if (o->n_out[2])
-        CHECK(api->getBoolean(c, o->out[2], (size_t)o->n_out[2], bv), "fmi2GetBoolean");
+        CHECK(GET(api, getBoolean, c, o->out[2], (size_t)o->n_out[2], bv),
+              FMI_PREFIX "GetBoolean");
     if (o->n_out[3])
-        CHECK(api->getString(c, o->out[3], (size_t)o->n_out[3], sv), "fmi2GetString");
+        CHECK(GET(api, getString, c, o->out[3], (size_t)o->n_out[3], sv),
+              FMI_PREFIX "GetString");
     if (!print)
         return 0;
     for (j = 0; j < o->n_out[0]; j++)
         printf("real %u %.17g\n", o->out[0][j], r[j]);
     for (j = 0; j < o->n_out[1]; j++)
-        printf("integer %u %d\n", o->out[1][j], iv[j]);
+        printf("integer %u %d\n", o->out[1][j], (int)iv[j]);
     for (j = 0; j < o->n_out[2]; j++)
         printf("boolean %u %d\n", o->out[2][j], (int)bv[j]);
     for (j = 0; j < o->n_out[3]; j++)
@@ -250,7 +374,7 @@ static int step(const Api *api, const Options *o, fmi2Component c, double t, int
 
 static int finish(const Api *api, fmi2Component c)
 {
-    CHECK(api->terminate(c), "fmi2Terminate");
+    CHECK(api->terminate(c), FMI_PREFIX "Terminate");
     api->freeInstance(c);
     return 0;
 }
@@ -402,7 +526,7 @@ static int parse(int argc, char **argv, Options *o)
     return 0;
 }
 
-/* open a library, check that every FMI 2.0 CS function is exported, fill api; NULL on error */
+/* open a library, check that every FMI function is exported, fill api; NULL on error */
 static Lib load(const char *path, Api *api)
 {
     size_t j;
@@ -420,6 +544,24 @@ static Lib load(const char *path, Api *api)
             fprintf(stderr, "c_host: %s: %s is not exported\n", path, ALL_FUNCTIONS[j]);
             return NULL;
         }
+#ifdef HOST_FMI3
+    LOAD(getVersion, GetVersion);
+    LOAD(instantiate, InstantiateCoSimulation);
+    LOAD(freeInstance, FreeInstance);
+    LOAD(enterInit, EnterInitializationMode);
+    LOAD(exitInit, ExitInitializationMode);
+    LOAD(terminate, Terminate);
+    LOAD(doStep, DoStep);
+    LOAD(setReal, SetFloat64);
+    LOAD(getReal, GetFloat64);
+    LOAD(getInteger, GetInt32);
+    LOAD(getBoolean, GetBoolean);
+    LOAD(getString, GetString);
+    if (strcmp(api->getVersion(), "3.0") != 0) {
+        fprintf(stderr, "c_host: %s: version %s\n", path, api->getVersion());
+        return NULL;
+    }
+#else
     LOAD(getTypesPlatform, GetTypesPlatform);
     LOAD(getVersion, GetVersion);
     LOAD(instantiate, Instantiate);
@@ -439,6 +581,7 @@ static Lib load(const char *path, Api *api)
                 api->getVersion(), api->getTypesPlatform());
         return NULL;
     }
+#endif
     return lib;
 }
 
