@@ -379,7 +379,7 @@ def build_native_from_args(args) -> dict[int, dict[str, Path]] | None:
     for version, paths in built.items():
         for name, path in paths.items():
             label = f"{name} (native{', FMI 3.0' if version == 3 else ''})"
-            print(f"{label:<27} {path.stat().st_size / 1024:>7.1f}kB  {path}")
+            print(f"{label:<36} {path.stat().st_size / 1024:>7.1f}kB  {path}")
     return built
 
 

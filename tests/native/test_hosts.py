@@ -39,6 +39,12 @@ INPUT_AMP = {"y_g": 0.01, "F_v": 200.0, "F_u": 50.0, "T_f": 300.0, "T_r": 150.0,
 INPUT_BASE = {"x": 1.0, "v": 10.0}
 
 
+# the binaries folders of each FMI version (linux, windows)
+PLATFORM_DIRS = {2: ("linux64", "win64"), 3: ("x86_64-linux", "x86_64-windows")}
+# the FMI 2.0 type names the host's output options use, per FMPy type name
+_HOST_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
 @dataclass
 class HostFmu:
     """An extracted FMU and what the host sets and reads."""
@@ -48,13 +54,17 @@ class HostFmu:
     guid: str
     inputs: list = field(default_factory=list)    # [(vr, base, amp)]
     outputs: dict = field(default_factory=dict)   # {"Real"|"Integer"|"Boolean"|"String": [vr]}
+    fmi: int = 2                                  # FMI version (2: URI, 3: path to resources)
 
     def library(self, platform="linux64") -> Path:
         ext = ".dll" if platform == "win64" else ".so"
-        return self.root / "binaries" / platform / (self.name + ext)
+        folder = PLATFORM_DIRS[self.fmi][platform == "win64"]
+        return self.root / "binaries" / folder / (self.name + ext)
 
     def uri(self, windows=False) -> str:
         res = (self.root / "resources").resolve()
+        if self.fmi == 3:  # FMI 3.0 hands over the path, with a trailing separator
+            return f"Z:{res.as_posix()}/" if windows else f"{res}/"
         return f"file:///Z:{res.as_posix()}" if windows else res.as_uri()
 
     def args(self, platform="linux64") -> list[str]:
@@ -81,22 +91,26 @@ def host_fmu(fmu: Path, dest: Path) -> HostFmu:
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(dest)
     md = read_model_description(str(dest))
-    spec = HostFmu(md.coSimulation.modelIdentifier, dest, md.guid)
+    fmi = int(md.fmiVersion[0])
+    spec = HostFmu(md.coSimulation.modelIdentifier, dest, md.guid, fmi=fmi)
     for v in md.modelVariables:
-        if v.causality == "input" and v.type == "Real":
+        vtype = _HOST_TYPES.get(v.type, v.type)
+        if v.causality == "input" and vtype == "Real":
             base = INPUT_BASE.get(v.name, float(v.start or 0.0))
             spec.inputs.append((v.valueReference, base, INPUT_AMP.get(v.name, 0.0)))
         elif v.causality == "output":
-            spec.outputs.setdefault(v.type, []).append(v.valueReference)
+            spec.outputs.setdefault(vtype, []).append(v.valueReference)
     return spec
 
 
-def compile_host(cc: str, out: Path, extra: list[str] = ()) -> Path:
-    """Compile hosts/c_host.c with ``cc`` (warnings are errors); return the executable."""
+def compile_host(cc: str, out: Path, extra: list[str] = (), fmi: int = 2) -> Path:
+    """Compile hosts/c_host.c with ``cc`` (warnings are errors), as an FMI ``fmi`` host;
+    return the executable."""
     import build_native
 
-    cmd = [cc, *CFLAGS, f"-I{build_native.fmi_headers()}", str(HOSTS / "c_host.c"), "-o",
-           str(out), *extra, "-lm"]
+    cmd = [cc, *CFLAGS, *(["-DHOST_FMI3"] if fmi == 3 else []),
+           f"-I{build_native.fmi_headers()}", str(HOSTS / "c_host.c"), "-o", str(out), *extra,
+           "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 0 and not proc.stderr, f"{' '.join(cmd)}\n{proc.stderr}"
     return out
@@ -120,23 +134,36 @@ def run_host(host: Path, args: list[str], timeout=120, prefix=(), env=None):
 
 
 def fmpy_reference(spec: HostFmu) -> dict:
-    """The host's calls through FMPy's FMU2Slave in this process: final outputs, same format."""
-    from fmpy.fmi2 import FMU2Slave
+    """The host's calls through FMPy's FMU2Slave (FMU3Slave) in this process: final outputs,
+    same format."""
+    if spec.fmi == 3:
+        from fmpy.fmi3 import FMU3Slave
 
-    fmu = FMU2Slave(guid=spec.guid, unzipDirectory=str(spec.root),
-                    modelIdentifier=spec.name, instanceName="host0")
-    fmu.instantiate()
+        fmu = FMU3Slave(guid=spec.guid, unzipDirectory=str(spec.root),
+                        modelIdentifier=spec.name, instanceName="host0")
+        fmu.instantiate()
+        setter, getters = fmu.setFloat64, (fmu.getFloat64, fmu.getInt32)
+    else:
+        from fmpy.fmi2 import FMU2Slave
+
+        fmu = FMU2Slave(guid=spec.guid, unzipDirectory=str(spec.root),
+                        modelIdentifier=spec.name, instanceName="host0")
+        fmu.instantiate()
+        setter, getters = fmu.setReal, (fmu.getReal, fmu.getInteger)
     try:
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
+        if spec.fmi == 3:
+            fmu.enterInitializationMode(startTime=0.0)
+        else:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         for n in range(STEPS):
             t = n * H
             for vr, base, amp in spec.inputs:
-                fmu.setReal([vr], [base + amp * math.sin(2.0 * 3.14159265358979323846 * t)])
+                setter([vr], [base + amp * math.sin(2.0 * 3.14159265358979323846 * t)])
             fmu.doStep(t, H)
         out = {}
-        for t, getter in (("Real", fmu.getReal), ("Integer", fmu.getInteger),
+        for t, getter in (("Real", getters[0]), ("Integer", getters[1]),
                           ("Boolean", fmu.getBoolean), ("String", fmu.getString)):
             vrs = spec.outputs.get(t, [])
             if vrs:
