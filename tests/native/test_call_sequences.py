@@ -150,6 +150,8 @@ def worker_main(fmu_dir: str, oracle: str) -> None:
 class Runner:
     """Executes ops on one FMU library, mirrors the state machine, collects violations."""
 
+    allowed = ALLOWED  # op -> states the FMI version's state table allows it in
+
     def __init__(self, root: Path, strict: bool):
         self.md = read_model_description(str(root))
         self.strict = strict
@@ -205,7 +207,7 @@ class Runner:
             if self.c is not None:
                 before = self.state
                 self.seen.add(before)
-                allowed = before in ALLOWED[kind]
+                allowed = before in self.allowed[kind]
                 getattr(self, "_" + kind)(allowed, *op[1:])
         if self.c is not None:
             self.fmu.fmi2FreeInstance(self.c)
@@ -283,7 +285,7 @@ class Runner:
                 return
             args = (False, 0.0, False, 1.0) if kind == "setup" else ()
             self.seen.add(self.state)
-            getattr(self, "_" + kind)(self.state in ALLOWED[kind], *args)
+            getattr(self, "_" + kind)(self.state in self.allowed[kind], *args)
 
     def _terminate(self, allowed):
         status, dt = self._call("fmi2Terminate", self.c)
@@ -411,7 +413,7 @@ class Runner:
             return
         buf = create_string_buffer(size.value)
         status, dt = self._call("fmi2SerializeFMUstate", self.c, state, buf, size.value)
-        if self._check(status, dt, self.state in ALLOWED["serialize"], True, {OK}):
+        if self._check(status, dt, self.state in self.allowed["serialize"], True, {OK}):
             self.blobs.append((buf.raw, mirror))
 
     def _deserialize(self, allowed, index, damage):
@@ -453,7 +455,7 @@ class Runner:
                    TERM: ["get", "reset", "getstate"],
                    ERROR: ["setstate"] * 2 + ["reset"] * 3 + ["get", "getstate"]}[now]
         kind = rnd.choice(choices)
-        ok = ALLOWED[kind]
+        ok = self.allowed[kind]
         self.op = ["legal", seed, kind]
         if kind == "boot":
             self._boot(True)
