@@ -1,9 +1,11 @@
-/* newt_model.h - the contract between the shared FMI 2.0 co-simulation layer (newt_fmi2.c,
- * written once for every Newt native FMU) and one model's equations (models/<model>.c).
+/* newt_model.h - the contract between the shared FMI layer (written once for every Newt native
+ * FMU: the version-neutral core newt_instance.c, newt_values.c, newt_fmustate.c and the entry
+ * points of FMI 2.0, newt_fmi2.c, or FMI 3.0, newt_fmi3.c) and one model's equations
+ * (models/<model>.c).
  *
  * Like the Modelica Reference FMUs: a model is its equations plus this thin interface; the FMI
  * state machine, get/set, FMU state, serialisation, logging and the NaN/Inf guard live in the
- * layer. Each FMU binary is compiled from newt_fmi2.c + models/<model>.c + the generated
+ * layer. Each FMU binary is compiled from the layer + models/<model>.c + the generated
  * model_interface.h, which build_native.py writes from the same FMU class declaration
  * (fmus_src/newt_fmu_<model>.py, VARIABLES) as the PythonFMU twin's modelDescription.xml:
  *
@@ -70,10 +72,11 @@ typedef struct NewtInstance {
     void *cache;              /* model-owned, NULL until model_build */
     const char *resource_dir; /* the FMU's resources folder as a file-system path ("" if none) */
     const char *instance_name;
-    struct NewtLayer *layer;  /* private to newt_fmi2.c */
-    double time;              /* the FMU's time: the start time of fmi2SetupExperiment (0 if
-                               * none) until the first step, then the end of the last successful
-                               * step; kept by the layer, read-only for the model */
+    struct NewtLayer *layer;  /* private to the layer (newt_layer.h) */
+    double time;              /* the FMU's time: the start time of fmi2SetupExperiment or
+                               * fmi3EnterInitializationMode (0 if none) until the first step,
+                               * then the end of the last successful step; kept by the layer,
+                               * read-only for the model */
 } NewtInstance;
 
 /* ---- provided by each model (models/<model>.c) ------------------------------------------ */
@@ -101,7 +104,7 @@ int model_evaluate(NewtInstance *inst);
 /* Free inst->cache (it may be NULL) and set it to NULL. */
 void model_free_cache(NewtInstance *inst);
 
-/* ---- provided by the layer (newt_fmi2.c) ------------------------------------------------ */
+/* ---- provided by the layer (newt_instance.c, newt_support.c) ---------------------------- */
 
 /* Record the error message of the failing call (printf format); the layer logs it with the
  * instance name and the model name, as the PythonFMU twin does, and returns the status. */
