@@ -61,8 +61,8 @@ def test_our_master_runs_the_fmi3_ssp_as_the_fmi2_native_ssp_bit_for_bit(ssps, w
         theirs = _run(fmi3)
     except FMUError as exc:
         if "FMI version '3.0' is not supported" in str(exc):
-            pytest.skip(f"the master takes FMI 2.0 only (FMI 3.0 co-simulation in the master is "
-                        f"another helper's work; enable at merge): {exc}")
+            pytest.skip(f"the master takes FMI 2.0 FMUs only; this runs once it takes FMI 3.0 "
+                        f"co-simulation: {exc}")
         raise
     ours = _run(native)
     assert list(theirs.names) == list(ours.names)
