@@ -35,3 +35,28 @@ def test_each_native_fmu_builds_from_its_sources_and_simulates(native_fmus, tmp_
                 continue
             span = np.ptp(a[out])
             assert np.all(np.abs(a[out] - b[out]) <= 1e-10 * span), (name, out)
+
+
+def test_each_fmi3_twin_builds_from_its_sources_and_build_description(native_fmi3_fmus,
+                                                                      tmp_path):
+    """FMPy compiles each FMI 3.0 twin from sources/ as its buildDescription.xml lists them;
+    the rebuilt binary simulates like the shipped one (same tolerance as above)."""
+    from fmpy.build import build_platform_binary
+
+    for name, path in native_fmi3_fmus.items():
+        shipped = extract(path, tmp_path / name / "shipped")
+        rebuilt = extract(path, tmp_path / name / "rebuilt")
+        so = rebuilt / "binaries" / "x86_64-linux" / f"{name}.so"
+        so.unlink()
+        (tmp_path / name / "cmake").mkdir()
+        build_platform_binary(rebuilt, build_dir=tmp_path / name / "cmake")
+        assert so.is_file(), name
+        kw = dict(stop_time=2.0, step_size=1e-3, output_interval=1e-2)
+        a = simulate_fmu(str(shipped), **kw)
+        b = simulate_fmu(str(rebuilt), **kw)
+        for out in a.dtype.names[1:]:
+            if a[out].dtype.kind != "f":
+                assert np.array_equal(a[out], b[out]), (name, out)
+                continue
+            span = np.ptp(a[out])
+            assert np.all(np.abs(a[out] - b[out]) <= 1e-10 * span), (name, out)
