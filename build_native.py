@@ -44,6 +44,7 @@ API: ``build_all(out_dir, only=None, force=False, skip_win64=False) -> {name: Pa
 from __future__ import annotations
 
 import argparse
+import atexit
 import hashlib
 import os
 import re
@@ -51,6 +52,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -238,16 +240,58 @@ def _run(cmd: list[str], what: str) -> None:
                          f"{' '.join(cmd)}\n{run.stderr.strip()}")
 
 
+# objects of the C files that do not see the model's header (lib/ numerics), compiled once per
+# process for every model: {(compiler, flags, file name, SHA-256 of the file): object}
+_SHARED: dict[tuple, Path] = {}
+_SHARED_LOCK = threading.Lock()
+_MODEL_HEADERS = {"newt_model.h", "model_interface.h"}
+
+
+def _sees_model(src: Path, name: str, seen=None) -> bool:
+    """True if C file or header ``name`` of ``src`` includes the model's header (directly or
+    through another quoted include of ``src``)."""
+    seen = set() if seen is None else seen
+    if name in _MODEL_HEADERS:
+        return True
+    if name in seen or not (src / name).is_file():
+        return False
+    seen.add(name)
+    includes = re.findall(r'^\s*#\s*include\s+"([^"]+)"', (src / name).read_text(), re.M)
+    return any(_sees_model(src, inc, seen) for inc in includes)
+
+
+def _shared_dir() -> Path:
+    path = Path(tempfile.gettempdir()) / f"newt_native_objects_{os.getpid()}"
+    if not path.is_dir():
+        path.mkdir()
+        atexit.register(shutil.rmtree, path, True)
+    return path
+
+
 def _compile(cc: str, flags: tuple, src: Path, objdir: Path, name: str) -> dict[str, Path]:
     """Every C file of ``src`` compiled once with ``cc`` into ``objdir``, JOBS at a time;
-    ``{file name: object}``."""
+    ``{file name: object}``. A file that does not see the model's header is compiled once per
+    process (same compiler, flags and content: the same object) and shared by every model."""
     objdir.mkdir(parents=True, exist_ok=True)
-    jobs = {p.name: objdir / (p.stem + ".o") for p in sorted(src.glob("*.c"))}
-    cmds = [[cc, *CFLAGS, *flags[0], f"-I{src}", f"-I{fmi_headers()}", "-c", str(src / c), "-o",
-             str(o)] for c, o in jobs.items()]
+
+    def one(c: Path) -> tuple[str, Path]:
+        cmd = [cc, *CFLAGS, *flags[0], f"-I{src}", f"-I{fmi_headers()}", "-c", str(c), "-o"]
+        if _sees_model(src, c.name):
+            _run(cmd + [str(objdir / (c.stem + ".o"))], name)
+            return c.name, objdir / (c.stem + ".o")
+        key = (cc, tuple(flags[0]), c.name, hashlib.sha256(c.read_bytes()).hexdigest())
+        with _SHARED_LOCK:
+            lock = _SHARED.setdefault(key + ("lock",), threading.Lock())
+        with lock:  # one compile per key, the other models wait for it
+            if key not in _SHARED:
+                tag = hashlib.sha256(repr(key).encode()).hexdigest()[:16]
+                obj = _shared_dir() / f"{c.stem}_{tag}.o"
+                _run(cmd + [str(obj)], name)
+                _SHARED[key] = obj
+        return c.name, _SHARED[key]
+
     with ThreadPoolExecutor(JOBS) as pool:
-        list(pool.map(lambda cmd: _run(cmd, name), cmds))
-    return jobs
+        return dict(pool.map(one, sorted(src.glob("*.c"))))
 
 
 def _link(cc: str, flags: tuple, objects: list[Path], out: Path) -> None:
@@ -389,11 +433,11 @@ def build_fmus_of(cls, model_c: Path, fmu_dirs: dict, resources: list[Path] = ()
             toolchains.append((MINGW, WIN64_FLAGS, ".dll"))
         for k, (ccx, flags, ext) in enumerate(toolchains):
             objs = _compile(ccx, flags, src, tmp / f"obj{k}", name)
-            common = [o for c, o in objs.items() if c not in entries]
             for v in todo:
                 lib = tmp / f"lib{k}_{v}" / (name + ext)
                 lib.parent.mkdir()
-                _link(ccx, flags, sorted(common + [objs[ENTRY[v]]]), lib)
+                _link(ccx, flags, [objs[c] for c in sorted(objs)
+                                   if c not in entries or c == ENTRY[v]], lib)
                 if ext == ".dll":
                     _check_win64_imports(lib)
                 binaries[v, k] = lib
