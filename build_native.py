@@ -11,7 +11,8 @@ the Modelica Reference FMUs ship their 2.0 and 3.0 sets separately. Both are com
 same model, the same shared layer (``fmus_native/fmi``) and the same generated header; they
 differ only in the entry-point file (``newt_fmi2.c`` or ``newt_fmi3.c``), share one build id and
 GUID (the FMI 3.0 ``instantiationToken``) and their object files (each C file is compiled once
-per platform, then linked twice).
+per platform, then linked twice; the files that do not see the model's header, the ``lib/``
+numerics, once per platform for all models).
 Each FMU is generated from the same declaration as its PythonFMU twin (``VARIABLES`` of the class
 in ``fmus_src``, through ``build_fmus.dev_class``):
 
