@@ -4,7 +4,8 @@
 ``built_fmus``: all Newt FMUs built once per session into ``build_root/fmus`` by
 ``build_fmus.build_all(out_dir)``; returns ``{name: Path of the .fmu}``.
 ``native_fmus``: every native twin built once per session into ``build_root/fmus-native`` by
-``build_native.build_all``, ``{name: Path}``: linux64 and win64; win64 is skipped only when the
+``build_native.build_sets`` (with their FMI 3.0 twins, ``native_fmi3_fmus``, into
+``build_root/fmus-native-fmi3``), ``{name: Path}``: linux64 and win64; win64 is skipped only when the
 mingw-w64 cross-compiler is missing, with a warning saying so. ``NEWT_NATIVE_ONLY=A,B``
 restricts the set (while developing one model; the default is all).
 ``extracted_fmus``: the PythonFMU FMUs unzipped once (FMPy and the test driver accept the folder).
@@ -39,7 +40,8 @@ def built_fmus(build_root) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
-def native_fmus(build_root) -> dict[str, Path]:
+def native_sets(build_root) -> dict[int, dict[str, Path]]:
+    """Both FMI versions of the native twins, ``{2: {name: Path}, 3: {name: Path}}``."""
     import shutil
     import warnings
 
@@ -50,7 +52,17 @@ def native_fmus(build_root) -> dict[str, Path]:
         warnings.warn(f"native_fmus: {build_native.MINGW} not found, building linux64 only "
                       "(install gcc-mingw-w64-x86-64 for the win64 DLLs)", stacklevel=2)
     only = [n for n in os.environ.get("NEWT_NATIVE_ONLY", "").split(",") if n] or None
-    return build_native.build_all(build_root, only=only, skip_win64=skip_win64)
+    return build_native.build_sets(build_root, only=only, skip_win64=skip_win64)
+
+
+@pytest.fixture(scope="session")
+def native_fmus(native_sets) -> dict[str, Path]:
+    return native_sets[2]
+
+
+@pytest.fixture(scope="session")
+def native_fmi3_fmus(native_sets) -> dict[str, Path]:
+    return native_sets[3]
 
 
 @pytest.fixture(scope="session")
