@@ -113,9 +113,8 @@ def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explic
 
 
 def rollback_support(system):
-    """``(all can roll back, [components that cannot])`` from the model descriptions."""
-    cannot = [c.name for c in system.components
-              if not c.model_description.coSimulation.canGetAndSetFMUstate]
+    """``(all can roll back, [components that cannot])`` from their capabilities."""
+    cannot = [c.name for c in system.components if not c.capabilities.rollback]
     return not cannot, cannot
 
 

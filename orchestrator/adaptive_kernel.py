@@ -25,7 +25,7 @@ from . import step_kernel
 from .adaptive import GROW, SAFETY, SHRINK
 from .errors import OrchestratorError, SimulationError
 
-ABI = 1
+ABI = 2
 SOURCE = Path(__file__).with_name("_adaptive_kernel.c")
 K_DONE, K_CHUNK, K_FMI, K_NONFINITE, K_OVER_TOLERANCE = range(5)
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetFMUstate", "fmi2SetFMUstate",
@@ -39,7 +39,8 @@ _P, _I, _D = c_void_p, c_int64, c_double
 
 class _Slot(ctypes.Structure):
     _fields_ = [(n, _P) for n in ("c", "set_real", "get_real", "do_step", "get_integer",
-                                  "get_boolean", "get_state", "set_state", "free_state")] + [
+                                  "get_boolean", "get_state", "set_state", "free_state",
+                                  "get_boolean_status")] + [
         ("y_off", _I), ("y_n", _I), ("y_vr", _P), ("u_lo", _I), ("u_hi", _I), ("u_vr", _P),
         ("n_fresh", _I), ("fresh", _P), ("zi_n", _I), ("zb_n", _I), ("z_off", _I),
         ("zi_vr", _P), ("zb_vr", _P)]
@@ -81,6 +82,9 @@ def load():
 
 def unsupported(m, q):
     """Why the kernel cannot step this master (None if it can)."""
+    reason = step_kernel.no_c_entry_points(m.slots)
+    if reason:
+        return reason
     if m.a.tolerance is None or m.iterative:
         return "python (iterative coupling)" if m.iterative else "python (no tolerance)"
     if not m.rollback:
@@ -122,7 +126,7 @@ class KernelRun:
         self.slots = (_Slot * n)()
         z_off, self.zpos = 0, {}
         for ci, s in enumerate(m.slots):
-            inst, f = s.inst, s.inst.fmu._functions
+            inst = s.inst
             zi = [v for v in s.zvars if v.type != "Boolean"]
             zb = [v for v in s.zvars if v.type == "Boolean"]
             for j, v in enumerate(zi + zb):
@@ -133,8 +137,8 @@ class KernelRun:
             self.slots[ci] = _Slot(
                 inst.component, *(_fn(g) for g in (
                     inst.c_set_real, inst.c_get_real, inst.c_do_step, inst.c_get_integer,
-                    inst.c_get_boolean, f["fmi2GetFMUstate"], f["fmi2SetFMUstate"],
-                    f["fmi2FreeFMUstate"])),
+                    inst.c_get_boolean, inst.c_get_state, inst.c_set_state,
+                    inst.c_free_state, inst.c_get_boolean_status)),
                 s.y_off, s.y_n, _addr(s.y_vr) if s.y_n else 0, s.lo, s.hi,
                 _addr(s.u_vr) if s.hi > s.lo else 0, len(fresh), fresh.ctypes.data,
                 len(zi), len(zb), z_off, zi_vr.ctypes.data, zb_vr.ctypes.data)

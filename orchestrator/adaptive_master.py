@@ -187,7 +187,7 @@ class AdaptiveMaster:
         new = []
         for s in self.slots:
             st = fmi2FMUstate()
-            status = s.inst.fmu._functions["fmi2GetFMUstate"](s.inst.component, byref(st))
+            status = s.inst.c_get_state(s.inst.component, byref(st))
             if status > 1:
                 s.inst.raise_status("fmi2GetFMUstate", status, t)
             new.append(st)
@@ -196,7 +196,7 @@ class AdaptiveMaster:
 
     def _restore(self, t):
         for s, st in zip(self.slots, self._states, strict=True):
-            status = s.inst.fmu._functions["fmi2SetFMUstate"](s.inst.component, st)
+            status = s.inst.c_set_state(s.inst.component, st)
             if status > 1:
                 s.inst.raise_status("fmi2SetFMUstate", status, t)
 
@@ -204,7 +204,7 @@ class AdaptiveMaster:
         if self._states:
             for s, st in zip(self.slots, self._states, strict=True):
                 try:
-                    s.inst.fmu._functions["fmi2FreeFMUstate"](s.inst.component, byref(st))
+                    s.inst.c_free_state(s.inst.component, byref(st))
                 except Exception:      # freeing must not mask the run's own result
                     pass
         self._states = None
@@ -404,6 +404,8 @@ class AdaptiveMaster:
                     else:
                         err, E, i, order, its = self._explicit(t, H)
                 except _Discarded as d:
+                    if d.inst.requested_termination() is not None:   # not retried: it ends
+                        d.inst.raise_status("fmi2DoStep", d.status, d.t)
                     if not self.rollback:
                         raise FMUError(f"component '{d.inst.name}': fmi2DoStep returned "
                                        f"discard at t={d.t:.6g} (not retried: not every FMU "

@@ -169,6 +169,10 @@ def run_from_args(args, default_ssp=None):
         a = m.get("adaptive") or {}
         extra = (f" ({a['steps_rejected']} rejected, steps {a['smallest_step']:.3g}.."
                  f"{a['largest_step']:.3g} s)" if a.get("steps_accepted") else "")
+        end = m.get("ended_by")
+        if end:
+            extra += (f", ended at t={end['end_time']:.6g} s by component "
+                      f"'{end['component']}' (it asked to end at t={end['time']:.6g} s)")
         print(f"ok: {m['steps_completed']} steps{extra}, {len(res.names)} variables, "
               f"{m['wall_time_s']:.3g} s{where}")
     return 0

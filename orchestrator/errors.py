@@ -134,3 +134,11 @@ class OutputError(OrchestratorError):
 class SimulationInterrupted(SimulationError):
     """The run was stopped by SIGINT or SIGTERM; results up to the last step are kept."""
     exit_code = 130
+
+
+class ComponentTerminated(OrchestratorError):
+    """A component asked to end the simulation (FMI 2.0 ``fmi2Terminated`` after a discarded
+    doStep, FMI 3.0 ``terminateSimulation``): not a failure. The run ends at its last
+    completed communication point with status ok; ``component`` and ``time`` (the FMU's last
+    successful time) say who ended it and when."""
+    exit_code = 0

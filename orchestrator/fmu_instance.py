@@ -23,6 +23,7 @@ import collections
 import ctypes
 import itertools
 import logging
+import math
 import shutil
 import tempfile
 import weakref
@@ -38,13 +39,16 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
     fmi2Integer,
+    fmi2LastSuccessfulTime,
     fmi2Real,
     fmi2String,
+    fmi2Terminated,
     fmi2ValueReference,
 )
 
 from .archive import safe_extract
-from .errors import FMUError, OrchestratorError
+from .errors import ComponentTerminated, FMUError, OrchestratorError
+from .loader import capabilities_of
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _LEVELS = (logging.INFO, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL,
@@ -126,15 +130,22 @@ class FMUInstance:
                 raise FMUError(f"GUID mismatch: checked {model_description.guid}, extracted "
                                f"{extracted}", file=fmu_path, component=name)
             self.md = md
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._tmp,
-                                 modelIdentifier=md.coSimulation.modelIdentifier,
-                                 instanceName=name)
+            self.capabilities = capabilities_of(md)
+            self._load(md)
         except OrchestratorError:
             self._cleanup()
             raise
         except Exception as exc:
             self._cleanup()
             raise FMUError(f"cannot load FMU: {exc}", file=fmu_path, component=name) from None
+        self.component = None
+        self.terminated_at = None      # (FMU's last successful time) once it asked to end
+
+    def _load(self, md):
+        """Load the library and bind the raw entry points (the FMI 2.0 functions themselves)."""
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._tmp,
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=self.name)
         f = self.fmu._functions
         self.c_get_real = f["fmi2GetReal"]
         self.c_set_real = f["fmi2SetReal"]
@@ -145,7 +156,10 @@ class FMUInstance:
         self.c_get_string = f["fmi2GetString"]
         self.c_set_string = f["fmi2SetString"]
         self.c_do_step = f["fmi2DoStep"]
-        self.component = None
+        self.c_get_state = f["fmi2GetFMUstate"]     # (c, fmi2FMUstate*)
+        self.c_set_state = f["fmi2SetFMUstate"]     # (c, fmi2FMUstate)
+        self.c_free_state = f["fmi2FreeFMUstate"]   # (c, fmi2FMUstate*)
+        self.c_get_boolean_status = f["fmi2GetBooleanStatus"]
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -211,13 +225,41 @@ class FMUInstance:
             self.raise_status(fname, status)
         return status
 
+    def requested_termination(self):
+        """After a discarded doStep: the FMU's last successful time if it asked to end the
+        simulation (FMI 2.0: ``fmi2GetBooleanStatus(fmi2Terminated)`` true), else None."""
+        done, last = fmi2Boolean(0), fmi2Real(math.nan)
+        try:
+            if self.c_get_boolean_status(self.component, fmi2Terminated, ctypes.byref(done)) > 1 \
+                    or not done.value:
+                return None
+            st = self.fmu._functions["fmi2GetRealStatus"](self.component,
+                                                          fmi2LastSuccessfulTime,
+                                                          ctypes.byref(last))
+        except Exception:       # an FMU without the status functions did not ask to end
+            return None
+        return last.value if st <= 1 and math.isfinite(last.value) else math.nan
+
     def raise_status(self, fname, status, time=None):
-        """Raise FMUError for a failed FMI call, with the FMU's last log line."""
+        """Raise FMUError for a failed FMI call, with the FMU's last log line; a discarded
+        doStep of an FMU that asked to end the simulation raises
+        :class:`~orchestrator.errors.ComponentTerminated` instead (every path that steps it,
+        the Python loops and the C kernels, reports a failed call through here)."""
+        reason = self.last_message()     # before asking the FMU anything more
+        if status == 2 and fname in ("fmi2DoStep", "fmi3DoStep"):
+            last = self.terminated_at if self.terminated_at is not None \
+                else self.requested_termination()
+            if last is not None:
+                self.terminated_at = last
+                t = self.time if time is None else time
+                lt = last if math.isfinite(last) else t
+                raise ComponentTerminated(
+                    f"component '{self.name}' ended the simulation at t={lt:.6g} "
+                    f"({fname} from t={t:.6g})", component=self.name, time=lt, status="terminated")
         label = status_label(status)
         if status >= 3:
             self.failed_status = label
-        last = self.last_message()
-        last = f": {last}" if last else ""
+        last = f": {reason}" if reason else ""
         t = self.time if time is None else time
         raise FMUError(f"component '{self.name}': {fname} returned {label}"
                        + (f" at t={t:.6g}" if t is not None else "") + last,
@@ -259,7 +301,7 @@ class FMUInstance:
                         self.terminate()
                     except FMUError:
                         pass
-                self.fmu.fmi2FreeInstance(self.component)
+                self._free_instance()
             if self.fmu is not None and self.failed_status != "fatal":
                 self.fmu.freeLibrary()
                 freed = self.failed_status is None
@@ -269,6 +311,9 @@ class FMUInstance:
             # a cached folder is reused only after a clean free (an FMU after an error or
             # fatal may keep its library loaded, or files and state behind)
             self._cleanup(reuse=freed)
+
+    def _free_instance(self):
+        self.fmu.fmi2FreeInstance(self.component)
 
     def _cleanup(self, reuse=False):
         if self._tmp:
@@ -371,6 +416,7 @@ def _safe(name):
 def _extracted_guid(md_path):
     from defusedxml import ElementTree as DET
     try:
-        return DET.parse(str(md_path)).getroot().get("guid")
+        root = DET.parse(str(md_path)).getroot()
+        return root.get("guid") or root.get("instantiationToken")
     except Exception:
         return None

@@ -28,6 +28,7 @@ import math
 from defusedxml import ElementTree as DET
 
 from .errors import ParameterError, SimulationError, SSPError
+from .loader import capabilities_of
 
 ANNOTATION_TYPE = "org.orchestrator.communicationStep"
 _NS_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -35,16 +36,19 @@ _NS_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 _REL = 1e-9
 
 
-def fixed_step(model_description):
-    """The step a fixed-step co-simulation FMU requires, or None if it accepts any step.
+def fixed_step(component):
+    """The step a fixed-step component (a ComponentModel, or a model description) requires,
+    or None if it accepts any step.
 
-    ``canHandleVariableCommunicationStepSize="false"`` (the FMI 2.0 default) with a
-    ``DefaultExperiment stepSize``; without a stepSize the FMU only needs a constant step.
+    Not ``capabilities.variable_step`` (co-simulation: ``canHandleVariableCommunicationStepSize
+    ="false"``, the FMI default) with a ``DefaultExperiment stepSize``; without a stepSize the
+    FMU only needs a constant step.
     """
-    cs = model_description.coSimulation
-    if cs is None or cs.canHandleVariableCommunicationStepSize:
+    md = getattr(component, "model_description", component)
+    caps = getattr(component, "capabilities", None) or capabilities_of(md)
+    if caps.variable_step:
         return None
-    de = model_description.defaultExperiment
+    de = md.defaultExperiment
     if de is None or de.stepSize in (None, ""):
         return None
     return float(de.stepSize)
@@ -121,7 +125,7 @@ def own_steps(system, component_steps=None):
     declared = ssd_steps(system.ssd)
     out = []
     for c in system.components:
-        fixed = fixed_step(c.model_description)
+        fixed = fixed_step(c)
         if c.name in given:
             step, source = given[c.name], "argument"
         elif c.name in declared:

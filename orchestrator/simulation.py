@@ -13,10 +13,16 @@ from . import __version__, step_kernel
 from .adaptive import check_settings, component_rates, rollback_support, step_quantum
 from .algorithms import Master
 from .bonds import ssd_bonds
-from .errors import OrchestratorError, OutputError, SimulationError, SimulationInterrupted
-from .fmu_instance import FMUInstance
+from .errors import (
+    ComponentTerminated,
+    OrchestratorError,
+    OutputError,
+    SimulationError,
+    SimulationInterrupted,
+)
 from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
+from .loader import instantiate
 from .multirate import resolve_steps
 from .observers import (
     Recorder,
@@ -313,7 +319,8 @@ def _base_manifest(pkg, system, ssp_path, algorithm, extrapolation, t0, t1, step
         "orchestrator_version": __version__,
         "ssp": {"path": str(ssp_path), "sha256": pkg.sha256, "ssd": system.ssd.name},
         "fmus": {c.name: {"file": c.fmu_path.name, "sha256": c.sha256, "guid": c.guid,
-                          "model_name": c.model_description.modelName}
+                          "model_name": c.model_description.modelName,
+                          "kind": c.capabilities.kind}
                  for c in system.components},
         "parameters": {k: {"value": p.value, "source": p.source}
                        for k, p in system.parameters.items()},
@@ -337,6 +344,7 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     t0, h, n_steps, out_dir = settings.start_time, settings.step, settings.n_steps, \
         settings.out_dir
     instances, failure, error, rec, adaptive_rec = [], None, None, None, None
+    ended = None
     stop = _Stop()
     old_handlers = {}
     bar = None
@@ -348,8 +356,7 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old_handlers[sig] = signal.signal(sig, stop)
         for c in system.components:
-            instances.append(FMUInstance(c.name, c.fmu_path, c.model_description,
-                                         cache=settings.cache, sha256=c.sha256))
+            instances.append(instantiate(c, cache=settings.cache))
             stop.check(t0)
         for inst in instances:
             inst.instantiate()
@@ -388,6 +395,9 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             raise SimulationInterrupted(f"interrupted by {stop.signal}", time=t0 + n_done * h)
     except _Done:
         pass
+    except ComponentTerminated as exc:      # an FMU asked to end: the run is complete
+        ended = exc
+        n_done = _steps_done(rec, adaptive_rec, n_done)
     except OrchestratorError as exc:
         error = exc
         n_done = _steps_done(rec, adaptive_rec, n_done)
@@ -426,6 +436,13 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     manifest["fmu_log"] = {k: v for k, v in logs.items() if v}
     if error is None:
         manifest["status"] = "ok"
+        if ended is not None:
+            manifest["ended_by"] = {
+                "component": ended.component, "time": ended.time,
+                "end_time": float(t[-1]) if len(t) else None,
+                "message": ended.message}
+            log.info("%s; results up to t=%s", ended.message,
+                     manifest["ended_by"]["end_time"])
     else:
         pkg.relocate(error)   # name archive members, not the temporary extraction folder
         manifest["status"] = ("interrupted" if isinstance(error, SimulationInterrupted)

@@ -176,7 +176,7 @@ def read_parameter_values(params_el, path, where):
                 if raw not in ("true", "false", "1", "0"):
                     raise ValueError(raw)
                 value = raw in ("true", "1")
-            elif kind == "String":
+            elif kind in ("String", "Binary"):   # Binary: hex digits, as in FMI 3.0
                 value = raw
             else:
                 raise _err(f"Parameter '{name}': unsupported type {kind}", path, t, pwhere)

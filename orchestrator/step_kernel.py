@@ -325,8 +325,21 @@ class _Compiler:
                           self.err("fmi", s.index, "fmi2GetBoolean", dt)]
 
 
+def no_c_entry_points(slots):
+    """The reason the C kernels cannot call these components directly, or None."""
+    kinds = {s.inst.name: s.inst.capabilities.kind for s in slots
+             if not s.inst.capabilities.c_entry_points}
+    if kinds:
+        return (f"python ({', '.join(f'{n} ({k})' for n, k in kinds.items())}: no C entry "
+                "points with the FMI 2.0 signatures)")
+    return None
+
+
 def unsupported(master):
     """Why the kernel cannot run this master's plans (None if it can)."""
+    reason = no_c_entry_points(master.slots)
+    if reason:
+        return reason
     if any(s.src_n for s in master.slots):
         return "python (input manipulators are Python callables)"
     return None

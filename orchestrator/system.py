@@ -19,24 +19,48 @@ from defusedxml.common import DefusedXmlException
 
 from .archive import MAX_XML_BYTES, check_members, sha256_file
 from .errors import ConnectionError_, FMUError, ParameterError, SSPError
+from .loader import INT_RANGES, SSP_TYPES, binary_path, capabilities_of, check_loadable
 from .ssv import read_ssv
 from .units import BASE_UNITS, UnitDef
 
 SOURCE_CAUSALITIES = ("output", "calculatedParameter")
 SETTABLE_CAUSALITIES = ("parameter", "input")
 NUMERIC_TYPES = ("Real", "Integer", "Boolean", "Enumeration")
+LINK_TYPES = ("Real", "Integer", "Boolean", "Enumeration")   # what a connection can carry
+
+
+class Variable:
+    """An FMU variable as the system sees it: the fmpy ModelVariable with ``type`` its SSP 1.0
+    connector type (``Real`` for FMI 3.0 Float32/Float64, ``Integer`` for Int8..UInt64, ...)
+    and ``fmi_type`` the FMI type the instance reads and writes it as."""
+    __slots__ = ("_v", "type", "fmi_type")
+
+    def __init__(self, v):
+        self._v, self.fmi_type, self.type = v, v.type, SSP_TYPES[v.type]
+
+    def __getattr__(self, key):
+        return getattr(self._v, key)
+
+    def __repr__(self):
+        return f"Variable({self._v.name!r}, {self.fmi_type})"
 
 
 @dataclasses.dataclass
 class ComponentModel:
-    """One FMU component of the system (not instantiated)."""
+    """One FMU component of the system (not instantiated); ``capabilities``: what it can do
+    (:mod:`orchestrator.component`), from its model description."""
     name: str
     index: int
     fmu_path: Path
     sha256: str
     model_description: object      # fmpy ModelDescription
-    variables: dict                # name -> fmpy ModelVariable
+    variables: dict                # name -> Variable
     feedthrough: dict              # output name -> set of input names it depends on directly
+    capabilities: object = None    # orchestrator.component.Capabilities
+
+    def __post_init__(self):
+        if self.capabilities is None:
+            self.capabilities = capabilities_of(self.model_description)
 
     @property
     def guid(self):
@@ -134,8 +158,9 @@ def variable_unit(var):
 # --------------------------------------------------------------------------- FMUs
 
 def read_fmu(path, name, display=None):
-    """Read and check an FMU's model description (FMI 2.0, co-simulation, a binary for this
-    platform, safe archive members).
+    """Read and check an FMU's model description (FMI 2.0 or 3.0, a kind of component this
+    master runs (:func:`orchestrator.loader.check_loadable`), a binary for this platform, safe
+    archive members).
 
     Nothing of the FMU is executed here; its binary runs when it is instantiated
     (:class:`~orchestrator.fmu_instance.FMUInstance`), as in any FMI tool.
@@ -180,25 +205,22 @@ def read_fmu(path, name, display=None):
     except DET.ParseError as exc:
         raise FMUError(f"malformed XML: {exc}", file=md_name, component=name) from None
     version = root.get("fmiVersion")
-    if version != "2.0":
-        raise FMUError(f"FMI version {version!r} is not supported (FMI 2.0 required)",
+    if version not in ("2.0", "3.0"):
+        raise FMUError(f"FMI version {version!r} is not supported (FMI 2.0 or 3.0 required)",
                        file=md_name, component=name)
+    if version == "3.0" and root.get("instantiationToken") is None:
+        raise FMUError("fmiVersion is '3.0' but there is no instantiationToken (an FMI 2.0 "
+                       "model description labelled 3.0?)", file=md_name, component=name)
     try:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:
         raise FMUError(f"cannot read modelDescription.xml: {exc}", file=md_name,
                        component=name) from None
-    if md.fmiVersion != "2.0":
-        raise FMUError(f"FMI version {md.fmiVersion} is not supported (FMI 2.0 required)",
-                       file=md_name, component=name)
-    if md.coSimulation is None:
-        kind = "model-exchange-only" if md.modelExchange is not None else "neither CS nor ME"
-        raise FMUError(f"FMU is {kind}; this master needs FMI 2.0 co-simulation",
-                       file=md_name, component=name)
+    check_loadable(md, md_name, name)
     if not md.guid:
-        raise FMUError("modelDescription.xml has no guid", file=md_name, component=name)
-    mid = md.coSimulation.modelIdentifier
-    binary = f"binaries/{fmpy.platform}/{mid}{fmpy.sharedLibraryExtension}"
+        token = "instantiationToken" if version == "3.0" else "guid"
+        raise FMUError(f"modelDescription.xml has no {token}", file=md_name, component=name)
+    binary = binary_path(md)
     if binary not in names:
         have = sorted({n.split("/")[1] for n in names
                        if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1]})
@@ -255,6 +277,8 @@ def coerce_value(value, var, comp, where):
                 if s.lower() not in ("true", "false", "1", "0"):
                     raise ValueError(s)
                 v = s.lower() in ("true", "1")
+            elif t == "Binary":
+                v = bytes.fromhex(s)          # as FMI 3.0 writes Binary start values
             else:
                 v = value
         else:
@@ -270,8 +294,15 @@ def coerce_value(value, var, comp, where):
                 if value not in (True, False, 0, 1):
                     raise ValueError(value)
                 v = bool(value)
+            elif t == "Binary":
+                v = bytes(value)
             else:
                 v = str(value)
+        lo_hi = INT_RANGES.get(getattr(var, "fmi_type", None)) if t == "Integer" else None
+        if lo_hi is not None and not lo_hi[0] <= v <= lo_hi[1]:
+            raise ParameterError(f"value {value!r} is out of the range {lo_hi[0]}..{lo_hi[1]} "
+                                 f"of {var.fmi_type} '{comp}.{var.name}' ({where})",
+                                 component=comp, variable=var.name)
     except (ValueError, TypeError, OverflowError):
         raise ParameterError(f"value {value!r} is not a valid {t} for '{comp}.{var.name}' "
                              f"({where})", component=comp, variable=var.name) from None
@@ -356,7 +387,7 @@ def load_system(ssd, package, parameter_set=None, overrides=None):
                            file=ssd.path, line=sc.line, element=f"Component '{sc.name}'",
                            component=sc.name)
         md = read_fmu(path, sc.name, display=package.display(path))
-        variables = {v.name: v for v in md.modelVariables}
+        variables = {v.name: Variable(v) for v in md.modelVariables}
         comps.append(ComponentModel(sc.name, i, path, sha256_file(path), md, variables,
                                     _feedthrough(md)))
         for con in sc.connectors.values():
@@ -369,7 +400,7 @@ def load_system(ssd, package, parameter_set=None, overrides=None):
                                        component=sc.name, variable=con.name)
             if con.type is not None and con.type != v.type:
                 raise ConnectionError_(f"connector type {con.type} differs from FMU variable "
-                                       f"type {v.type}", file=ssd.path,
+                                       f"type {_typename(v)}", file=ssd.path,
                                        line=con.line, element=where,
                                        component=sc.name, variable=con.name)
             kind_ok = con.kind == v.causality or (con.kind == "inout" and
@@ -438,9 +469,13 @@ def _resolve_connections(ssd, comps, units):
                                    f"'{dv.causality}', must be input", file=ssd.path, line=con.line,
                                    element=where, component=dc.name, variable=dv.name)
         if sv.type != dv.type:
-            raise ConnectionError_(f"type mismatch: {sv.type} -> {dv.type}", file=ssd.path,
-                                   line=con.line, element=where, component=dc.name,
-                                   variable=dv.name)
+            raise ConnectionError_(f"type mismatch: {_typename(sv)} -> {_typename(dv)}",
+                                   file=ssd.path, line=con.line, element=where,
+                                   component=dc.name, variable=dv.name)
+        if sv.type not in LINK_TYPES:
+            raise ConnectionError_(f"{sv.type} connections are not supported (set the input "
+                                   "as a parameter instead)", file=ssd.path, line=con.line,
+                                   element=where, component=dc.name, variable=dv.name)
         key = (dc.index, dv.name)
         if key in drivers:
             raise ConnectionError_(f"input '{dc.name}.{dv.name}' is driven by two sources: "
@@ -470,6 +505,12 @@ def _resolve_connections(ssd, comps, units):
                                    file=ssd.path, line=con.line, element=where)
         links.append(Link(sc_.index, sv, dc.index, dv, sv.type, gain, offset, con.label))
     return links
+
+
+def _typename(var):
+    """'Real' or 'Real (Float32)': the SSP type, with the FMI type where it differs."""
+    ft = getattr(var, "fmi_type", var.type)
+    return var.type if ft == var.type else f"{var.type} ({ft})"
 
 
 def _apply(params, comps, units, qualified, value, unit, source, where, file=None, line=None):

@@ -113,7 +113,7 @@ def test_nonsense_refused_before_loading(ssp, monkeypatch, kwargs, text):
 
     def boom(*a, **k):
         raise AssertionError("an FMU was loaded")
-    monkeypatch.setattr(sim, "FMUInstance", boom)
+    monkeypatch.setattr(sim, "instantiate", boom)   # the one component factory
     with pytest.raises(SimulationError, match=text):
         simulate(ssp, progress=False, **kwargs)
 

@@ -177,8 +177,8 @@ ORCH_CASES = [
                                      r"readable zip archive",
      lambda c: [c.fmu_system(c.csv("reltest_fault.fmu", "garbage")), "--step", "0.1"]),
     # ---- FMUs
-    ("fmu-fmi-3", FMU, r"reltest_fault\.fmu!modelDescription\.xml: FMI version '3\.0' is not "
-                       r"supported \(FMI 2\.0 required\)",
+    ("fmu-fmi-3", FMU, r"reltest_fault\.fmu!modelDescription\.xml: fmiVersion is '3\.0' but "
+                       r"there is no instantiationToken \(an FMI 2\.0 model description",
      lambda c: [c.fmu_system(c.patched_fmu(md_sub(r'fmiVersion="2\.0"', 'fmiVersion="3.0"'))),
                 "--step", "0.1"]),
     ("fmu-fmi-1", FMU, r"FMI version '1\.0' is not supported",
