@@ -29,6 +29,7 @@ from fmpy.fmi3 import (
     fmi3Byte,
     fmi3Float32,
     fmi3Float64,
+    fmi3IntermediateUpdateCallback,
     fmi3LogMessageCallback,
     fmi3String,
 )
@@ -56,6 +57,7 @@ def _log3(env, status, category, message):
 
 
 _LOGGER3 = fmi3LogMessageCallback(_log3)      # module level: valid for the whole process
+_NO_UPDATE = fmi3IntermediateUpdateCallback()  # NULL: no intermediate updates asked for
 
 
 class FMI3Instance(FMUInstance):
@@ -99,9 +101,11 @@ class FMI3Instance(FMUInstance):
             c = self._f["fmi3InstantiateCoSimulation"](
                 self.name.encode("utf-8"), self.md.guid.encode("utf-8"),
                 resources.encode("utf-8"), False, bool(logging_on), False,
-                bool(self.capabilities.early_return), None, 0, self._key, _LOGGER3, None)
-        except Exception:
-            c = None
+                bool(self.capabilities.early_return), None, 0, self._key, _LOGGER3,
+                _NO_UPDATE)
+        except Exception as exc:
+            raise FMUError(f"component '{self.name}': fmi3InstantiateCoSimulation failed: {exc}",
+                           component=self.name) from None
         if not c:
             last = self.last_message()
             raise FMUError(f"component '{self.name}': fmi3InstantiateCoSimulation failed"

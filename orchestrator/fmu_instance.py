@@ -406,7 +406,8 @@ def runtime_member(name):
     Sources, documentation and other platforms' binaries stay in the archive: for the native
     FMUs they are 22 of 24 files, and their extraction and removal cost most of a run's setup."""
     return (name == "modelDescription.xml" or name.startswith("resources/")
-            or name.startswith(f"binaries/{fmpy.platform}/"))
+            or name.startswith(f"binaries/{fmpy.platform}/")            # FMI 2.0
+            or name.startswith(f"binaries/{fmpy.platform_tuple}/"))     # FMI 3.0
 
 
 def _safe(name):

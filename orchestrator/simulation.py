@@ -418,6 +418,8 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
         if bar is not None:
             bar.close()
         logs = {inst.name: list(inst.log_lines) for inst in instances}
+        early = {inst.name: inst.early_returns for inst in instances
+                 if getattr(inst, "early_returns", 0)}
         for inst in instances:
             try:
                 inst.close(terminate=error is None or inst.failed_status is None)
@@ -434,6 +436,8 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     manifest["steps_completed"] = n_done
     manifest["wall_time_s"] = round(_time.perf_counter() - wall0, 6)
     manifest["fmu_log"] = {k: v for k, v in logs.items() if v}
+    if early:   # doSteps that returned before the communication point and were continued
+        manifest["early_returns"] = early
     if error is None:
         manifest["status"] = "ok"
         if ended is not None:
