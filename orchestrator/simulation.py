@@ -322,7 +322,8 @@ def _base_manifest(pkg, system, ssp_path, algorithm, extrapolation, t0, t1, step
                           "model_name": c.model_description.modelName,
                           "kind": c.capabilities.kind}
                  for c in system.components},
-        "parameters": {k: {"value": p.value, "source": p.source}
+        "parameters": {k: {"value": p.value.hex() if isinstance(p.value, bytes) else p.value,
+                           "source": p.source}        # Binary: hex digits, as FMI 3.0 writes
                        for k, p in system.parameters.items()},
         "parameter_set": None if parameter_set is None else str(parameter_set),
         "overrides": [f"{k}={v}" for k, v in parse_overrides(overrides)],
@@ -593,7 +594,8 @@ def check_system(ssp_path, parameter_set=None, overrides=None):
             "components": [c.name for c in system.components],
             "connections": [lk.label for lk in system.links],
             "unconnected_inputs": system.unconnected_inputs,
-            "parameters": {k: p.value for k, p in system.parameters.items()},
+            "parameters": {k: p.value.hex() if isinstance(p.value, bytes) else p.value
+                           for k, p in system.parameters.items()},
             "algebraic_loops": algebraic_loops(system),
             "gauss_seidel_order": [system.components[i].name for i in order],
             "gauss_seidel_broken_connections": broken,

@@ -42,3 +42,22 @@ def gyro_stand_in(tmp_path_factory):
     finally:
         if added:
             del build_fmus.FMUS["GyroStabilizer"]
+
+
+# FMI 3.0 co-simulation doubles (one FMI 3.0 layer, fmi3_cs.inc) and the FMI 2.0 one that ends
+# the simulation; built by their own fixture (the FMI 2.0 set above is checked as such)
+CS_DOUBLES = {
+    "fmi3_gain": "FMI 3.0 CS gain y = k u (feedthrough) and integral x of u, rollback",
+    "fmi3_stair": "FMI 3.0 CS time-event stair y = height * floor(t / period)",
+    "fmi3_types": "FMI 3.0 CS with every scalar type (Float32 .. UInt64, Boolean, String, Binary)",
+    "fmi3_terminate": "FMI 3.0 CS ramp that sets terminateSimulation at t_end",
+    "fmi3_early": "FMI 3.0 CS sawtooth that returns early from doStep at its events",
+    "fmi2_terminate": "FMI 2.0 CS ramp whose doStep is discarded with fmi2Terminated at t_end",
+}
+
+
+@pytest.fixture(scope="session")
+def cs_fmus(tmp_path_factory) -> dict:
+    """Build the FMI 3.0 CS doubles and fmi2_terminate; return {folder name: .fmu path}."""
+    out = tmp_path_factory.mktemp("cs_fmus")
+    return {name: build_c_fmu(C_FMU_DIR / name, out) for name in CS_DOUBLES}
