@@ -14,7 +14,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#define ADAPTIVE_KERNEL_ABI 2
+#define ADAPTIVE_KERNEL_ABI 1
 #define MAXN 4              /* nodes of a mean weight: k + 2, extrapolation order k <= 2 */
 #define ATTEMPT_MARGIN 128  /* attempts one step may take (rejections, discards) at most */
 
@@ -26,8 +26,6 @@ typedef int (*do_step_t)(void *, double, double, int);
 typedef int (*get_state_t)(void *, void **);
 typedef int (*set_state_t)(void *, void *);
 typedef int (*free_state_t)(void *, void **);
-typedef int (*get_bool_status_t)(void *, int, int *);
-enum { FMI2_TERMINATED = 3 };   /* fmi2StatusKind fmi2Terminated */
 
 typedef struct {            /* one FMU: entry points and its place in the buffers */
     void *c;
@@ -39,7 +37,6 @@ typedef struct {            /* one FMU: entry points and its place in the buffer
     get_state_t get_state;
     set_state_t set_state;
     free_state_t free_state;
-    get_bool_status_t get_boolean_status;   /* did a discarded step ask to end the run? */
     int64_t y_off, y_n;     /* its outputs in a Hist row */
     const vr_t *y_vr;
     int64_t u_lo, u_hi;     /* its inputs in U */
@@ -212,15 +209,6 @@ static int64_t restore(Prog *p)
     return K_DONE;
 }
 
-/* fmi2GetBooleanStatus(fmi2Terminated) after a discarded step (FMUInstance.
- * requested_termination): the Python side then ends the run at the last accepted step */
-static int terminated(const Slot *s)
-{
-    int done = 0;
-    return s->get_boolean_status && s->get_boolean_status(s->c, FMI2_TERMINATED, &done) <= 1
-           && done;
-}
-
 /* AdaptiveMaster._step_all with the explicit weights; STEP_DISCARD: the slot in f_slot */
 static int step_all(Prog *p, double t, double H, const Weights *W, int64_t *code)
 {
@@ -241,10 +229,6 @@ static int step_all(Prog *p, double t, double H, const Weights *W, int64_t *code
             if (st > 1) { *code = fail(p, ci, C_SET_REAL, st, t); return STEP_FAIL; }
         }
         st = s->do_step(s->c, t, H, 1);
-        if (st == 2 && terminated(s)) {   /* the FMU ends the run: not retried */
-            *code = fail(p, ci, C_DO_STEP, st, t);
-            return STEP_FAIL;
-        }
         if (st == 2) { p->f_slot = ci; p->f_status = st; return STEP_DISCARD; }
         if (st > 2) { *code = fail(p, ci, C_DO_STEP, st, t); return STEP_FAIL; }
         if (s->y_n) {

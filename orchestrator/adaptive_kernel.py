@@ -25,7 +25,7 @@ from . import step_kernel
 from .adaptive import GROW, SAFETY, SHRINK
 from .errors import OrchestratorError, SimulationError
 
-ABI = 2
+ABI = 1
 SOURCE = Path(__file__).with_name("_adaptive_kernel.c")
 K_DONE, K_CHUNK, K_FMI, K_NONFINITE, K_OVER_TOLERANCE = range(5)
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetFMUstate", "fmi2SetFMUstate",
@@ -39,8 +39,7 @@ _P, _I, _D = c_void_p, c_int64, c_double
 
 class _Slot(ctypes.Structure):
     _fields_ = [(n, _P) for n in ("c", "set_real", "get_real", "do_step", "get_integer",
-                                  "get_boolean", "get_state", "set_state", "free_state",
-                                  "get_boolean_status")] + [
+                                  "get_boolean", "get_state", "set_state", "free_state")] + [
         ("y_off", _I), ("y_n", _I), ("y_vr", _P), ("u_lo", _I), ("u_hi", _I), ("u_vr", _P),
         ("n_fresh", _I), ("fresh", _P), ("zi_n", _I), ("zb_n", _I), ("z_off", _I),
         ("zi_vr", _P), ("zb_vr", _P)]
@@ -138,7 +137,7 @@ class KernelRun:
                 inst.component, *(_fn(g) for g in (
                     inst.c_set_real, inst.c_get_real, inst.c_do_step, inst.c_get_integer,
                     inst.c_get_boolean, inst.c_get_state, inst.c_set_state,
-                    inst.c_free_state, inst.c_get_boolean_status)),
+                    inst.c_free_state)),
                 s.y_off, s.y_n, _addr(s.y_vr) if s.y_n else 0, s.lo, s.hi,
                 _addr(s.u_vr) if s.hi > s.lo else 0, len(fresh), fresh.ctypes.data,
                 len(zi), len(zb), z_off, zi_vr.ctypes.data, zb_vr.ctypes.data)

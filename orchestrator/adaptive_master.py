@@ -404,9 +404,9 @@ class AdaptiveMaster:
                     else:
                         err, E, i, order, its = self._explicit(t, H)
                 except _Discarded as d:
-                    if d.inst.requested_termination() is not None:   # not retried: it ends
-                        d.inst.raise_status("fmi2DoStep", d.status, d.t)
                     if not self.rollback:
+                        if d.inst.requested_termination() is not None:   # it ends the run
+                            d.inst.raise_status("fmi2DoStep", d.status, d.t)
                         raise FMUError(f"component '{d.inst.name}': fmi2DoStep returned "
                                        f"discard at t={d.t:.6g} (not retried: not every FMU "
                                        "can get and set its state)", component=d.inst.name,

@@ -157,10 +157,11 @@ class FMI3Instance(FMUInstance):
         """fmi2DoStep's signature over fmi3DoStep (module docstring): early returns are
         continued to ``t + h``; ``terminateSimulation`` returns discard (2)."""
         f = self._f["fmi3DoStep"]
-        end, now = t + h, t
+        end, now, step = t + h, t, h      # the step as given (end - t may differ by an ulp)
+        self.terminated_at = None         # a rolled-back request is no longer one
         for _ in range(MAX_EARLY_RETURNS):
             self._term.value = self._early.value = False
-            st = f(c, now, end - now, no_prior, *self._refs)
+            st = f(c, now, step, no_prior, *self._refs)
             if st > 1 and not self._term.value:
                 return st
             if self._term.value:
@@ -177,7 +178,7 @@ class FMI3Instance(FMUInstance):
                 self._note(f"fmi3DoStep returned early at lastSuccessfulTime={last!r} "
                            f"(step {now!r} -> {end!r}): no progress")
                 return 3
-            now = last
+            now, step = last, end - last
         self._note(f"fmi3DoStep returned early {MAX_EARLY_RETURNS} times in the step "
                    f"{t!r} -> {end!r}")
         return 3

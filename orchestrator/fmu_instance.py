@@ -227,7 +227,14 @@ class FMUInstance:
 
     def requested_termination(self):
         """After a discarded doStep: the FMU's last successful time if it asked to end the
-        simulation (FMI 2.0: ``fmi2GetBooleanStatus(fmi2Terminated)`` true), else None."""
+        simulation, else None.
+
+        FMI 2.0: ``fmi2GetBooleanStatus(fmi2Terminated)`` is true and the FMU's last message,
+        if any, is not a warning or an error: an FMU that reports a problem with its discard
+        is failing, not finishing (PythonFMU's C++ layer answers fmi2Terminated = true after
+        every discarded step, also those its model refuses with a reason)."""
+        if self.log_records and self.log_records[-1][0] >= 1:
+            return None
         done, last = fmi2Boolean(0), fmi2Real(math.nan)
         try:
             if self.c_get_boolean_status(self.component, fmi2Terminated, ctypes.byref(done)) > 1 \

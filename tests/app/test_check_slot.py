@@ -19,6 +19,7 @@ from defusedxml import ElementTree as DET
 from c_fmus.build import C_FMU_DIR
 from c_fmus.conftest_helpers import (
     c_fmus,  # noqa: F401 (fixture)
+    cs_fmus,  # noqa: F401 (fixture)
     gyro_stand_in,  # noqa: F401 (fixture)
 )
 from fmu_helpers import lying_size
@@ -282,3 +283,33 @@ def test_json_output(c_fmus, capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["compatible"] is False
     assert len([f for f in data["findings"] if f["level"] == "mismatch"]) == 5
+
+
+# ------------------------------------------------------------------------------- FMI 3.0
+def test_fmi3_cs_double_passes_the_capability_decides(cs_fmus, slot):
+    """The FMI 3.0 CS twin of the good double is a drop-in: the kind of component the master
+    runs decides (orchestrator.loader), not the FMI version; its fixed step and missing state
+    get/set are read from FMI 3.0's attributes."""
+    report = check_slot.check_candidate(cs_fmus["gyro_double3"], slot)
+    assert report.compatible, report.format()
+    notes = [f.message for f in report.notes]
+    assert any("component kind fmi3-cs" in n for n in notes)
+    assert any("fixed-step FMU (0.005 s = 5 x base step" in n for n in notes)
+    assert any("no rollback" in n for n in notes)
+
+
+def test_fmi3_candidate_variables_are_checked_as_ssp_types(cs_fmus, slot, tmp_path):
+    """An FMI 3.0 Float32 is a Real connector, an Int8 an Integer: a roll angle exported as
+    Int8 is a type mismatch, one without its binary folder x86_64-linux a platform one."""
+    bad = tmp_path / "gyro3_int8.fmu"
+    with zipfile.ZipFile(cs_fmus["gyro_double3"]) as zi, zipfile.ZipFile(bad, "w") as zo:
+        for item in zi.infolist():
+            data = zi.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'<Float64 name="phi" ', b'<Int8 name="phi" ')
+            if not item.filename.startswith("binaries/"):
+                zo.writestr(item, data)
+    report = check_slot.check_candidate(bad, slot)
+    assert _mismatches(report) == {("type", "phi"), ("platform", "")}
+    assert "binaries/x86_64-linux/GyroStabilizer3.so" in report.mismatches[-1].message \
+        or any("x86_64-linux" in f.message for f in report.mismatches)

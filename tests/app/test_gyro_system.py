@@ -21,7 +21,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from c_fmus.conftest_helpers import c_fmus  # noqa: F401 (fixture)
+from c_fmus.conftest_helpers import (
+    c_fmus,  # noqa: F401 (fixture)
+    cs_fmus,  # noqa: F401 (fixture)
+)
 from newt_cosim.ssp import generate as ssp_gen
 from newt_cosim.ssp import pack as ssp_pack
 from newt_physics import gyro
@@ -39,20 +42,32 @@ def variant(built_fmus, tmp_path_factory):
     return ssp_pack.pack_variant_ssp(built_fmus, out)
 
 
-@pytest.fixture(scope="module")
-def double_variant(variant, c_fmus, tmp_path_factory):
-    """The same SSP with the C double as GyroStabilizer: only the component's source differs
+def _with_gyro(variant, fmu, out):
+    """The variant SSP with ``fmu`` as GyroStabilizer: only the component's source differs
     (and the stand-in-only gust binding is dropped; the disturbance comes through M_dist)."""
-    out = tmp_path_factory.mktemp("gyro_double") / "NewtWithGyroDouble.ssp"
     with zipfile.ZipFile(variant) as zi, zipfile.ZipFile(out, "w") as zo:
         for item in zi.infolist():
             if item.filename == "SystemStructure.ssd":
                 zo.writestr(item.filename, ssp_gen.variant_ssd_text(
-                    "resources/gyro_double.fmu", stand_in_gust=False))
+                    f"resources/{fmu.name}", stand_in_gust=False))
             elif item.filename not in ("resources/GyroStabilizer.fmu", "resources/gyro_gust.ssv"):
                 zo.writestr(item, zi.read(item.filename))
-        zo.write(c_fmus["gyro_double"], "resources/gyro_double.fmu")
+        zo.write(fmu, f"resources/{fmu.name}")
     return out
+
+
+@pytest.fixture(scope="module")
+def double_variant(variant, c_fmus, tmp_path_factory):
+    """The same SSP with the C double (FMI 2.0 CS) as GyroStabilizer."""
+    return _with_gyro(variant, c_fmus["gyro_double"],
+                      tmp_path_factory.mktemp("gyro_double") / "NewtWithGyroDouble.ssp")
+
+
+@pytest.fixture(scope="module")
+def double3_variant(variant, cs_fmus, tmp_path_factory):
+    """... with the FMI 3.0 CS build of the same double's model."""
+    return _with_gyro(variant, cs_fmus["gyro_double3"],
+                      tmp_path_factory.mktemp("gyro_double3") / "NewtWithGyroDouble3.ssp")
 
 
 _RUNS = {}
@@ -134,6 +149,20 @@ def test_foreign_double_replaces_the_stand_in(variant, double_variant):
     peak = np.abs(phi_s).max()
     assert np.abs(phi_d[::5] - phi_s[::5]).max() < 1e-3 * peak
     assert np.all(d["GyroStabilizer.mode"] == 1) and np.all(d["GyroStabilizer.enable"] == 1)
+
+
+def test_fmi3_cs_gyro_runs_in_the_slot_as_its_fmi2_twin(double_variant, double3_variant):
+    """The FMI 3.0 CS gyro (same model code on the FMI 3.0 layer) in NewtWithGyro: multi-rate
+    at its fixed 5 ms, stepped by the Python loop (no FMI 2.0 C entry points), gives the FMI
+    2.0 double's run (C kernel) exactly: the two master paths are the same operations."""
+    kw = dict(inputs={"GyroStabilizer.M_dist": pulse})
+    d2, d3 = run(double_variant, 6.0, **kw), run(double3_variant, 6.0, **kw)
+    assert d3.manifest["fmus"]["GyroStabilizer"]["kind"] == "fmi3-cs"
+    assert d3.manifest["settings"]["communication_steps"]["GyroStabilizer"]["multiple"] == 5
+    assert d3.manifest["settings"]["step_kernel"].startswith("python")
+    assert d2.names == d3.names
+    np.testing.assert_array_equal(d3.data, d2.data)
+    assert np.abs(d3["GyroStabilizer.phi"]).max() > math.radians(0.5)   # the pulse tilts it
 
 
 def test_cli_runs_the_foreign_double_variant(double_variant, tmp_path):

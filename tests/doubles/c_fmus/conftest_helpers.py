@@ -53,6 +53,7 @@ CS_DOUBLES = {
     "fmi3_terminate": "FMI 3.0 CS ramp that sets terminateSimulation at t_end",
     "fmi3_early": "FMI 3.0 CS sawtooth that returns early from doStep at its events",
     "fmi2_terminate": "FMI 2.0 CS ramp whose doStep is discarded with fmi2Terminated at t_end",
+    "gyro_double3": "the GyroStabilizer double's model as an FMI 3.0 CS FMU (fixed 5 ms step)",
 }
 
 

@@ -296,7 +296,7 @@ fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
                       fmi3Float64 *last)
 {
     Instance *c = (Instance *)i;
-    double end = t + h, now = t, tiny = 1e-12 * (1.0 + fabs(end));
+    double end = t + h, now = t, step = h, tiny = 1e-12 * (1.0 + fabs(end));
     fmi3Status st = fmi3OK;
     (void)noPrior;
     *eventNeeded = *terminate = *early = fmi3False;
@@ -312,7 +312,7 @@ fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     for (;;) {
         double reached = end;
         int term = 0;
-        st = model_step(c, now, end - now, &reached, &term);
+        st = model_step(c, now, step, &reached, &term);   /* h as given, then the rest */
         if (st > fmi3Warning) return st;
         c->time = reached >= end - tiny ? end : reached;
         model_outputs(c);
@@ -327,5 +327,6 @@ fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
             return st;
         }
         now = c->time;
+        step = end - now;
     }
 }

@@ -26,15 +26,7 @@
 #define FIXED_STEP 0.005
 #endif
 
-/* value references (Real) */
-enum {
-    VR_V = 0, VR_A, VR_Y_V, VR_Z_V, VR_M_DIST, VR_F_LAT,                          /* inputs 0-5 */
-    VR_PHI = 10, VR_PHI_DOT, VR_DELTA, VR_DELTA_DOT, VR_M_ROLL, VR_T_GIMBAL,      /* outputs    */
-    VR_M_PITCH, VR_M_YAW, VR_DN_F,
-    VR_m = 30, VR_g, VR_h_g, VR_b, VR_x_g, VR_I_x, VR_H, VR_I_g, VR_omega_srv,     /* parameters */
-    VR_K_p, VR_K_d, VR_K_c, VR_phi0,
-    N_REAL = 43
-};
+#include "gyro_vrs.inc"
 enum { VRI_MODE = 0, N_INT = 1 };        /* Integer */
 enum { VRB_ENABLE = 0, N_BOOL = 1 };     /* Boolean */
 
@@ -66,62 +58,12 @@ static int is_real(fmi2ValueReference vr) {
     return vr <= VR_F_LAT || (vr >= VR_PHI && vr <= VR_DN_F) || (vr >= VR_m && vr <= VR_phi0);
 }
 
-/* ---------------------------------------------------------------- model */
-static void rhs(const Instance *c, const double *x, double *dx) {
-    const double *p = c->r;
-    double h = p[VR_h_g] + p[VR_Y_V] * (p[VR_b] - p[VR_x_g]) / p[VR_b];
-    double theta_dot = -p[VR_Z_V] / p[VR_b];
-    double cd = cos(x[2]);
-    double u = c->b[VRB_ENABLE] ? (p[VR_K_p] * x[0] + p[VR_K_d] * x[1]) / p[VR_H] + p[VR_K_c] * x[2] : 0.0;
-    double T_m = p[VR_I_g] * p[VR_omega_srv] * (u - x[3]) - p[VR_H] * cd * x[1];
-    double M_roll = -p[VR_H] * cd * (x[3] + theta_dot);
-    dx[0] = x[1];
-    dx[1] = (p[VR_m] * p[VR_g] * h * sin(x[0]) + M_roll + p[VR_M_DIST] - h * cos(x[0]) * p[VR_F_LAT]) / p[VR_I_x];
-    dx[2] = x[3];
-    dx[3] = (T_m + p[VR_H] * cd * x[1]) / p[VR_I_g];
-}
+#define GYRO_ENABLE(c) ((c)->b[VRB_ENABLE])
+#define GYRO_MODE(c) ((c)->i[VRI_MODE])
+#include "gyro_model.inc"
 
-static void calc_outputs(Instance *c) {
-    double *p = c->r;
-    const double *x = c->x;
-    double theta_dot = -p[VR_Z_V] / p[VR_b];
-    double cd = cos(x[2]);
-    double u = c->b[VRB_ENABLE] ? (p[VR_K_p] * x[0] + p[VR_K_d] * x[1]) / p[VR_H] + p[VR_K_c] * x[2] : 0.0;
-    double T_m = p[VR_I_g] * p[VR_omega_srv] * (u - x[3]) - p[VR_H] * cd * x[1];
-    p[VR_PHI] = x[0];
-    p[VR_PHI_DOT] = x[1];
-    p[VR_DELTA] = x[2];
-    p[VR_DELTA_DOT] = x[3];
-    p[VR_M_ROLL] = -p[VR_H] * cd * (x[3] + theta_dot);
-    p[VR_T_GIMBAL] = T_m;
-    p[VR_M_PITCH] = -T_m;
-    p[VR_M_YAW] = p[VR_H] * sin(x[2]) * (x[3] + theta_dot);
-    p[VR_DN_F] = -T_m / p[VR_b];
-    c->i[VRI_MODE] = c->b[VRB_ENABLE] ? 1 : 0;
-}
-
-static void rk4(Instance *c, double h) {
-    double k1[4], k2[4], k3[4], k4[4], y[4];
-    int j;
-    rhs(c, c->x, k1);
-    for (j = 0; j < 4; j++) y[j] = c->x[j] + 0.5 * h * k1[j];
-    rhs(c, y, k2);
-    for (j = 0; j < 4; j++) y[j] = c->x[j] + 0.5 * h * k2[j];
-    rhs(c, y, k3);
-    for (j = 0; j < 4; j++) y[j] = c->x[j] + h * k3[j];
-    rhs(c, y, k4);
-    for (j = 0; j < 4; j++) c->x[j] += h / 6.0 * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
-}
-
-/* defaults = newt_physics.gyro defaults, rounded; tests set them from the physics package */
 static void defaults(Instance *c) {
-    memset(c->r, 0, sizeof c->r);
-    c->r[VR_m] = 316.5; c->r[VR_g] = 9.81; c->r[VR_h_g] = 0.56; c->r[VR_b] = 2.5; c->r[VR_x_g] = 1.409;
-    c->r[VR_I_x] = 163.34565; c->r[VR_H] = 188.49556; c->r[VR_I_g] = 0.25; c->r[VR_omega_srv] = 50.0;
-    c->r[VR_K_p] = 4809.6226; c->r[VR_K_d] = 1119.1734; c->r[VR_K_c] = 0.75156547; c->r[VR_phi0] = 0.0;
-    c->i[VRI_MODE] = 1;
-    c->b[VRB_ENABLE] = 1;
-    memset(c->x, 0, sizeof c->x);
+    gyro_defaults(c);
     c->time = 0.0;
     c->initialised = 0;
 }
