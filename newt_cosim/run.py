@@ -175,6 +175,7 @@ def _run_main(args) -> int:
     try:
         text, skipped = _postprocess(args, out, sc)
         text = _append_coupling_report(out, text)
+        text = _append_ended_by(out, text)
     except Exception as exc:  # noqa: BLE001 - the results are written; say what failed after
         print(f"error[postprocess]: the run succeeded ({out / 'results.csv'}) but the plots/"
               f"summary failed: {type(exc).__name__}: {exc}", file=sys.stderr)
@@ -187,6 +188,27 @@ def _run_main(args) -> int:
         _print_adaptive(out)
         print(f"run folder: {out}")
     return 0
+
+
+def _append_ended_by(out: Path, text: str | None) -> str | None:
+    """A run an FMU ended (the manifest's ``ended_by``): who and when, in summary.txt (and
+    summary.json as ``ended_by``), since the summary then covers a shorter run."""
+    import json
+
+    end = json.loads((out / "manifest.json").read_text()).get("ended_by")
+    if not end:
+        return text
+    line = (f"The run ended at t={end['end_time']:.6g} s: component '{end['component']}' asked "
+            f"to end the simulation at t={end['time']:.6g} s.")
+    path = out / "summary.txt"
+    body = path.read_text() if path.exists() else ""
+    path.write_text(body + ("\n" if body else "") + line + "\n")
+    sj = out / "summary.json"
+    if sj.exists():
+        data = json.loads(sj.read_text())
+        data["ended_by"] = end
+        sj.write_text(json.dumps(data, indent=2))
+    return line if text is None else text + "\n\n" + line
 
 
 def _append_coupling_report(out: Path, text: str | None) -> str | None:

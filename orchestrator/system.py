@@ -33,10 +33,14 @@ class Variable:
     """An FMU variable as the system sees it: the fmpy ModelVariable with ``type`` its SSP 1.0
     connector type (``Real`` for FMI 3.0 Float32/Float64, ``Integer`` for Int8..UInt64, ...)
     and ``fmi_type`` the FMI type the instance reads and writes it as."""
-    __slots__ = ("_v", "type", "fmi_type")
+    _COPIED = ("name", "valueReference", "causality", "variability", "initial", "unit",
+               "declaredType", "description", "start", "nominal", "min", "max")
+    __slots__ = ("_v", "type", "fmi_type", *_COPIED)
 
     def __init__(self, v):
         self._v, self.fmi_type, self.type = v, v.type, SSP_TYPES[v.type]
+        for key in self._COPIED:             # the attributes the master reads, as fast as
+            setattr(self, key, getattr(v, key, None))   # fmpy's own
 
     def __getattr__(self, key):
         return getattr(self._v, key)
