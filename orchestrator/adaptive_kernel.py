@@ -81,9 +81,9 @@ def load():
 
 def unsupported(m, q):
     """Why the kernel cannot step this master (None if it can)."""
-    why = step_kernel.without_c_entry_points([s.inst for s in m.slots])
-    if why:
-        return why
+    reason = step_kernel.no_c_entry_points(m.slots)
+    if reason:
+        return reason
     if m.a.tolerance is None or m.iterative:
         return "python (iterative coupling)" if m.iterative else "python (no tolerance)"
     if not m.rollback:
@@ -125,7 +125,7 @@ class KernelRun:
         self.slots = (_Slot * n)()
         z_off, self.zpos = 0, {}
         for ci, s in enumerate(m.slots):
-            inst, f = s.inst, s.inst.fmu._functions
+            inst = s.inst
             zi = [v for v in s.zvars if v.type != "Boolean"]
             zb = [v for v in s.zvars if v.type == "Boolean"]
             for j, v in enumerate(zi + zb):
@@ -136,8 +136,8 @@ class KernelRun:
             self.slots[ci] = _Slot(
                 inst.component, *(_fn(g) for g in (
                     inst.c_set_real, inst.c_get_real, inst.c_do_step, inst.c_get_integer,
-                    inst.c_get_boolean, f["fmi2GetFMUstate"], f["fmi2SetFMUstate"],
-                    f["fmi2FreeFMUstate"])),
+                    inst.c_get_boolean, inst.c_get_state, inst.c_set_state,
+                    inst.c_free_state)),
                 s.y_off, s.y_n, _addr(s.y_vr) if s.y_n else 0, s.lo, s.hi,
                 _addr(s.u_vr) if s.hi > s.lo else 0, len(fresh), fresh.ctypes.data,
                 len(zi), len(zb), z_off, zi_vr.ctypes.data, zb_vr.ctypes.data)

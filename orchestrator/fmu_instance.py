@@ -23,6 +23,7 @@ import collections
 import ctypes
 import itertools
 import logging
+import math
 import shutil
 import tempfile
 import weakref
@@ -39,13 +40,16 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
     fmi2FMUstate,
     fmi2Integer,
+    fmi2LastSuccessfulTime,
     fmi2Real,
     fmi2String,
+    fmi2Terminated,
     fmi2ValueReference,
 )
 
 from .archive import safe_extract
-from .errors import FMUError, OrchestratorError
+from .errors import ComponentTerminated, FMUError, OrchestratorError
+from .loader import capabilities_of
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _LEVELS = (logging.INFO, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL,
@@ -127,13 +131,20 @@ class FMUInstance:
                 raise FMUError(f"GUID mismatch: checked {model_description.guid}, extracted "
                                f"{extracted}", file=fmu_path, component=name)
             self.md = md
-            self.fmu = self._slave(md)
+            self.capabilities = capabilities_of(md)
+            self._load(md)
         except OrchestratorError:
             self._cleanup()
             raise
         except Exception as exc:
             self._cleanup()
             raise FMUError(f"cannot load FMU: {exc}", file=fmu_path, component=name) from None
+        self.component = None
+        self.terminated_at = None      # (FMU's last successful time) once it asked to end
+
+    def _load(self, md):
+        """Load the library and bind the raw entry points (the FMI 2.0 functions themselves)."""
+        self.fmu = self._slave(md)
         f = self.fmu._functions
         self.c_get_real = f["fmi2GetReal"]
         self.c_set_real = f["fmi2SetReal"]
@@ -144,7 +155,10 @@ class FMUInstance:
         self.c_get_string = f["fmi2GetString"]
         self.c_set_string = f["fmi2SetString"]
         self.c_do_step = f["fmi2DoStep"]
-        self.component = None
+        self.c_get_state = f["fmi2GetFMUstate"]     # (c, fmi2FMUstate*)
+        self.c_set_state = f["fmi2SetFMUstate"]     # (c, fmi2FMUstate)
+        self.c_free_state = f["fmi2FreeFMUstate"]   # (c, fmi2FMUstate*)
+        self.c_get_boolean_status = f["fmi2GetBooleanStatus"]
 
     def _slave(self, md):
         """The FMPy slave of the extracted FMU (an isolated instance loads its proxy)."""
@@ -216,13 +230,48 @@ class FMUInstance:
             self.raise_status(fname, status)
         return status
 
+    def requested_termination(self):
+        """After a discarded doStep: the FMU's last successful time if it asked to end the
+        simulation, else None.
+
+        FMI 2.0: ``fmi2GetBooleanStatus(fmi2Terminated)`` is true and the FMU's last message,
+        if any, is not a warning or an error: an FMU that reports a problem with its discard
+        is failing, not finishing (PythonFMU's C++ layer answers fmi2Terminated = true after
+        every discarded step, also those its model refuses with a reason)."""
+        if self.log_records and self.log_records[-1][0] >= 1:
+            return None
+        done, last = fmi2Boolean(0), fmi2Real(math.nan)
+        try:
+            if self.c_get_boolean_status(self.component, fmi2Terminated, ctypes.byref(done)) > 1 \
+                    or not done.value:
+                return None
+            st = self.fmu._functions["fmi2GetRealStatus"](self.component,
+                                                          fmi2LastSuccessfulTime,
+                                                          ctypes.byref(last))
+        except Exception:       # an FMU without the status functions did not ask to end
+            return None
+        return last.value if st <= 1 and math.isfinite(last.value) else math.nan
+
     def raise_status(self, fname, status, time=None):
-        """Raise FMUError for a failed FMI call, with the FMU's last log line."""
+        """Raise FMUError for a failed FMI call, with the FMU's last log line; a discarded
+        doStep of an FMU that asked to end the simulation raises
+        :class:`~orchestrator.errors.ComponentTerminated` instead (every path that steps it,
+        the Python loops and the C kernels, reports a failed call through here)."""
+        reason = self.last_message()     # before asking the FMU anything more
+        if status == 2 and fname in ("fmi2DoStep", "fmi3DoStep"):
+            last = self.terminated_at if self.terminated_at is not None \
+                else self.requested_termination()
+            if last is not None:
+                self.terminated_at = last
+                t = self.time if time is None else time
+                lt = last if math.isfinite(last) else t
+                raise ComponentTerminated(
+                    f"component '{self.name}' ended the simulation at t={lt:.6g} "
+                    f"({fname} from t={t:.6g})", component=self.name, time=lt, status="terminated")
         label = status_label(status)
         if status >= 3:
             self.failed_status = label
-        last = self.last_message()
-        last = f": {last}" if last else ""
+        last = f": {reason}" if reason else ""
         t = self.time if time is None else time
         raise FMUError(f"component '{self.name}': {fname} returned {label}"
                        + (f" at t={t:.6g}" if t is not None else "") + last,
@@ -252,19 +301,19 @@ class FMUInstance:
     # the master's whole step)
     def get_state(self, t=None):
         st = fmi2FMUstate()
-        status = self.fmu._functions["fmi2GetFMUstate"](self.component, ctypes.byref(st))
+        status = self.c_get_state(self.component, ctypes.byref(st))
         if status > 1:
             self.raise_status("fmi2GetFMUstate", status, t)
         return st
 
     def set_state(self, state, t=None):
-        status = self.fmu._functions["fmi2SetFMUstate"](self.component, state)
+        status = self.c_set_state(self.component, state)
         if status > 1:
             self.raise_status("fmi2SetFMUstate", status, t)
 
     def free_state(self, state):
         if state:
-            self.fmu._functions["fmi2FreeFMUstate"](self.component, ctypes.byref(state))
+            self.c_free_state(self.component, ctypes.byref(state))
 
     def close(self, terminate=True):
         """Terminate (if allowed) and free the instance, unload the library, remove files.
@@ -282,7 +331,7 @@ class FMUInstance:
                         self.terminate()
                     except FMUError:
                         pass
-                self.fmu.fmi2FreeInstance(self.component)
+                self._free_instance()
             if self.fmu is not None and self.failed_status != "fatal":
                 self.fmu.freeLibrary()
                 freed = self.failed_status is None
@@ -292,6 +341,9 @@ class FMUInstance:
             # a cached folder is reused only after a clean free (an FMU after an error or
             # fatal may keep its library loaded, or files and state behind)
             self._cleanup(reuse=freed)
+
+    def _free_instance(self):
+        self.fmu.fmi2FreeInstance(self.component)
 
     def _cleanup(self, reuse=False):
         if self._tmp:
@@ -384,7 +436,8 @@ def runtime_member(name):
     Sources, documentation and other platforms' binaries stay in the archive: for the native
     FMUs they are 22 of 24 files, and their extraction and removal cost most of a run's setup."""
     return (name == "modelDescription.xml" or name.startswith("resources/")
-            or name.startswith(f"binaries/{fmpy.platform}/"))
+            or name.startswith(f"binaries/{fmpy.platform}/")            # FMI 2.0
+            or name.startswith(f"binaries/{fmpy.platform_tuple}/"))     # FMI 3.0
 
 
 def _safe(name):
@@ -394,6 +447,7 @@ def _safe(name):
 def _extracted_guid(md_path):
     from defusedxml import ElementTree as DET
     try:
-        return DET.parse(str(md_path)).getroot().get("guid")
+        root = DET.parse(str(md_path)).getroot()
+        return root.get("guid") or root.get("instantiationToken")
     except Exception:
         return None

@@ -104,6 +104,7 @@ class ModelExchangeInstance(fi.FMUInstance):
         self.fmu = None
         self.instantiated = False
         self.failed_status = None
+        self.terminated_at = None
         self._cache = self._tmp = None
         self.fmi3 = md.fmiVersion.startswith("3")
         me = md.modelExchange
@@ -208,13 +209,9 @@ class ModelExchangeInstance(fi.FMUInstance):
         return status
 
     def raise_status(self, fname, status, time=None):
-        name = self._name(fname)
-        if self.terminate_requested and status == 2 and name in ("fmi2DoStep", "fmi3DoStep"):
-            t = self.last_successful_time
-            raise FMUError(f"component '{self.name}' asked to end the simulation at t={t:.6g} "
-                           "(terminateSimulation)", component=self.name, time=t,
-                           status="discard")
-        super().raise_status(name, status, time)
+        # a discarded step after terminateSimulation ends the run cleanly: FMUInstance asks
+        # requested_termination() and raises ComponentTerminated
+        super().raise_status(self._name(fname), status, time)
 
     # ------------------------------------------------------------------ lifecycle
 

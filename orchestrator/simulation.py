@@ -20,14 +20,18 @@ from .adaptive import (
 )
 from .algorithms import Master
 from .bonds import ssd_bonds
-from .errors import OrchestratorError, OutputError, SimulationError, SimulationInterrupted
-from .fmu_instance import FMUInstance
+from .errors import (
+    ComponentTerminated,
+    OrchestratorError,
+    OutputError,
+    SimulationError,
+    SimulationInterrupted,
+)
 from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
-from .isolation import IsolatedInstance
 from .isolation import resolve as resolve_isolation
+from .loader import instantiate
 from .me_settings import resolve_integrator_tolerance
-from .model_exchange import ModelExchangeInstance
 from .multirate import resolve_steps
 from .observers import (
     Recorder,
@@ -350,9 +354,11 @@ def _base_manifest(pkg, system, ssp_path, algorithm, extrapolation, t0, t1, step
         "orchestrator_version": __version__,
         "ssp": {"path": str(ssp_path), "sha256": pkg.sha256, "ssd": system.ssd.name},
         "fmus": {c.name: {"file": c.fmu_path.name, "sha256": c.sha256, "guid": c.guid,
-                          "model_name": c.model_description.modelName}
+                          "model_name": c.model_description.modelName,
+                          "kind": c.capabilities.kind}
                  for c in system.components},
-        "parameters": {k: {"value": p.value, "source": p.source}
+        "parameters": {k: {"value": p.value.hex() if isinstance(p.value, bytes) else p.value,
+                           "source": p.source}        # Binary: hex digits, as FMI 3.0 writes
                        for k, p in system.parameters.items()},
         "parameter_set": None if parameter_set is None else str(parameter_set),
         "overrides": [f"{k}={v}" for k, v in parse_overrides(overrides)],
@@ -374,6 +380,7 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     t0, h, n_steps, out_dir = settings.start_time, settings.step, settings.n_steps, \
         settings.out_dir
     instances, failure, error, rec, adaptive_rec = [], None, None, None, None
+    ended = None
     stop = _Stop()
     old_handlers = {}
     bar = None
@@ -387,7 +394,8 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
         isolate = settings.isolate or {}
         manifest["settings"]["isolated"] = isolate
         for c in system.components:
-            instances.append(new_instance(c, settings))
+            instances.append(instantiate(c, cache=settings.cache, isolate=settings.isolate,
+                                         integrator_tolerance=settings.integrator_tolerance))
             stop.check(t0)
         for inst in instances:
             inst.instantiate()
@@ -426,6 +434,9 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             raise SimulationInterrupted(f"interrupted by {stop.signal}", time=t0 + n_done * h)
     except _Done:
         pass
+    except ComponentTerminated as exc:      # an FMU asked to end: the run is complete
+        ended = exc
+        n_done = _steps_done(rec, adaptive_rec, n_done)
     except OrchestratorError as exc:
         error = exc
         n_done = _steps_done(rec, adaptive_rec, n_done)
@@ -449,6 +460,8 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
         me = {inst.name: inst.report() for inst in instances if hasattr(inst, "report")}
         if me:
             manifest["model_exchange"] = me
+        early = {inst.name: inst.early_returns for inst in instances
+                 if getattr(inst, "early_returns", 0)}
         for inst in instances:
             try:
                 inst.close(terminate=error is None or inst.failed_status is None)
@@ -465,8 +478,17 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     manifest["steps_completed"] = n_done
     manifest["wall_time_s"] = round(_time.perf_counter() - wall0, 6)
     manifest["fmu_log"] = {k: v for k, v in logs.items() if v}
+    if early:   # doSteps that returned before the communication point and were continued
+        manifest["early_returns"] = early
     if error is None:
         manifest["status"] = "ok"
+        if ended is not None:
+            manifest["ended_by"] = {
+                "component": ended.component, "time": ended.time,
+                "end_time": float(t[-1]) if len(t) else None,
+                "message": ended.message}
+            log.info("%s; results up to t=%s", ended.message,
+                     manifest["ended_by"]["end_time"])
     else:
         pkg.relocate(error)   # name archive members, not the temporary extraction folder
         manifest["status"] = ("interrupted" if isinstance(error, SimulationInterrupted)
@@ -501,26 +523,6 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             error.result = result
             raise error
     return result
-
-
-def new_instance(component, settings):
-    """The instance of a checked component: an FMI 2.0 co-simulation FMU (in a child process
-    if ``settings.isolate`` names it: :mod:`orchestrator.isolation`), or a Model Exchange FMU
-    (FMI 2.0 or 3.0, no co-simulation interface) that the master integrates
-    (:mod:`orchestrator.model_exchange`, with ``settings.integrator_tolerance``)."""
-    c = component
-    isolate = settings.isolate or {}
-    if c.name in isolate:
-        return IsolatedInstance(c.name, c.fmu_path, c.model_description, cache=settings.cache,
-                                sha256=c.sha256, call_timeout=isolate[c.name])
-    if c.model_description.coSimulation is None:
-        tol = settings.integrator_tolerance
-        if isinstance(tol, dict):
-            tol = tol.get(c.name)
-        return ModelExchangeInstance(c.name, c.fmu_path, c.model_description,
-                                     cache=settings.cache, sha256=c.sha256, tolerance=tol)
-    return FMUInstance(c.name, c.fmu_path, c.model_description, cache=settings.cache,
-                       sha256=c.sha256)
 
 
 def _stepper(master, rec, t0, h, manifest):
@@ -633,7 +635,8 @@ def check_system(ssp_path, parameter_set=None, overrides=None):
             "components": [c.name for c in system.components],
             "connections": [lk.label for lk in system.links],
             "unconnected_inputs": system.unconnected_inputs,
-            "parameters": {k: p.value for k, p in system.parameters.items()},
+            "parameters": {k: p.value.hex() if isinstance(p.value, bytes) else p.value
+                           for k, p in system.parameters.items()},
             "algebraic_loops": algebraic_loops(system),
             "gauss_seidel_order": [system.components[i].name for i in order],
             "gauss_seidel_broken_connections": broken,

@@ -5,8 +5,8 @@
 ``build_fmus.build_all(out_dir)``; returns ``{name: Path of the .fmu}``.
 ``native_fmus``: every native twin built once per session into ``build_root/fmus-native`` by
 ``build_native.build_sets`` (with their FMI 3.0 twins, ``native_fmi3_fmus``, into
-``build_root/fmus-native-fmi3``), ``{name: Path}``: linux64 and win64; win64 is skipped only when the
-mingw-w64 cross-compiler is missing, with a warning saying so. ``NEWT_NATIVE_ONLY=A,B``
+``build_root/fmus-native-fmi3``), ``{name: Path}``: linux64 and win64; win64 is skipped only
+when the mingw-w64 cross-compiler is missing, with a warning saying so. ``NEWT_NATIVE_ONLY=A,B``
 restricts the set (while developing one model; the default is all).
 ``extracted_fmus``: the PythonFMU FMUs unzipped once (FMPy and the test driver accept the folder).
 

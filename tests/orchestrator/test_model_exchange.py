@@ -112,10 +112,11 @@ def test_stair_time_events_land_on_their_times_inside_steps(tmp_path, me_fmus, f
 @pytest.mark.parametrize("fmi", FMIS)
 def test_stair_asking_to_end_the_simulation_stops_at_its_event(tmp_path, me_fmus, fmi):
     ssp = one(tmp_path, me_fmus[("MEStair", fmi)], bind=params({"n_stop": 3}))
-    with pytest.raises(FMUError, match=r"'M' asked to end the simulation at t=3 "
-                                       r"\(terminateSimulation\)") as exc:
-        simulate(ssp, stop_time=5.0, step=0.5, progress=False)
-    res = exc.value.result
+    res = simulate(ssp, stop_time=5.0, step=0.5, progress=False)
+    # a clean end (FMI 3.0 terminateSimulation / FMI 2.0 terminateSimulation in event update):
+    # status ok, ended at the last communication point before the FMU's request
+    end = res.manifest["ended_by"]
+    assert res.status == "ok" and end["component"] == "M" and end["time"] == pytest.approx(3.0)
     assert res.time[-1] == pytest.approx(2.5) and res["M.counter"][-1] == 2
     assert res.manifest["model_exchange"]["M"]["terminate_requested"]
     assert res.manifest["model_exchange"]["M"]["last_successful_time"] == pytest.approx(3.0)

@@ -37,10 +37,26 @@ def gyro_stand_in(built_fmus):
 
 
 @pytest.fixture(scope="session")
-def gyro_native(tmp_path_factory):
-    """The native (C) GyroStabilizer twin built by build_native, linux64 only (what this
-    process loads; the win64 DLL has its own tests in tests/native)."""
-    import build_native
+def gyro_native(native_fmus):
+    """The native (C) GyroStabilizer twin of the session's native set (``native_fmus``)."""
+    return native_fmus["GyroStabilizer"]
 
-    out = tmp_path_factory.mktemp("gyro_native")
-    return build_native.build_all(out, only=["GyroStabilizer"], skip_win64=True)["GyroStabilizer"]
+
+# FMI 3.0 co-simulation doubles (one FMI 3.0 layer, fmi3_cs.inc) and the FMI 2.0 one that ends
+# the simulation; built by their own fixture (the FMI 2.0 set above is checked as such)
+CS_DOUBLES = {
+    "fmi3_gain": "FMI 3.0 CS gain y = k u (feedthrough) and integral x of u, rollback",
+    "fmi3_stair": "FMI 3.0 CS time-event stair y = height * floor(t / period)",
+    "fmi3_types": "FMI 3.0 CS with every scalar type (Float32 .. UInt64, Boolean, String, Binary)",
+    "fmi3_terminate": "FMI 3.0 CS ramp that sets terminateSimulation at t_end",
+    "fmi3_early": "FMI 3.0 CS sawtooth that returns early from doStep at its events",
+    "fmi2_terminate": "FMI 2.0 CS ramp whose doStep is discarded with fmi2Terminated at t_end",
+    "gyro_double3": "the GyroStabilizer double's model as an FMI 3.0 CS FMU (fixed 5 ms step)",
+}
+
+
+@pytest.fixture(scope="session")
+def cs_fmus(tmp_path_factory) -> dict:
+    """Build the FMI 3.0 CS doubles and fmi2_terminate; return {folder name: .fmu path}."""
+    out = tmp_path_factory.mktemp("cs_fmus")
+    return {name: build_c_fmu(C_FMU_DIR / name, out) for name in CS_DOUBLES}
