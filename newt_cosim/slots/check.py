@@ -384,12 +384,7 @@ def _capabilities(path, root, version, report: CheckReport):
         md = fmpy.read_model_description(str(path), validate=False)
         check_loadable(md, str(path), report.slot)
     except OrchestratorError as exc:
-        text = exc.message
-        if "model-exchange-only" in text:
-            text = ("not a co-simulation FMU: this is a model-exchange-only FMU, and the "
-                    "master integrates no Model Exchange FMU yet (export with 'Co-Simulation' "
-                    "selected, which bundles the solver)")
-        report.add("mismatch", "fmi", exc.variable or "", text)
+        report.add("mismatch", "fmi", exc.variable or "", exc.message)
         return None
     except Exception as exc:   # noqa: BLE001 - any parse problem is one clear finding
         report.add("mismatch", "fmi", "", f"modelDescription.xml cannot be read: {exc}")

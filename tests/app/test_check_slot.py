@@ -148,11 +148,13 @@ def test_wrong_causality_type_step_listed(c_fmus, slot):
     assert any("0.0025" in f.message and "multiple" in f.message for f in report.mismatches)
 
 
-def test_me_only_refused_with_a_clear_message(c_fmus, slot):
+def test_me_only_is_checked_as_a_model_exchange_component(c_fmus, slot):
+    """A Model Exchange FMU is a kind the master runs (it integrates it): no FMI-level
+    mismatch; this double is still no gyro (its variables are not the slot's)."""
     report = check_slot.check_candidate(c_fmus["me_only"], slot)
+    assert not [f for f in report.mismatches if f.topic == "fmi"], report.mismatches
     assert not report.compatible
-    fmi = [f.message for f in report.mismatches if f.topic == "fmi"]
-    assert fmi and "not a co-simulation FMU" in fmi[0] and "model-exchange-only" in fmi[0]
+    assert any(f.topic == "variable" for f in report.mismatches)
 
 
 # ------------------------------------------------------------------------------- md variants

@@ -15,7 +15,7 @@ from .build import C_FMU_DIR, build_c_fmu
 DOUBLES = {
     "gyro_double": "good GyroStabilizer double (fixed 5 ms step, no state get/set, "
                    "Integer/Boolean ports)",
-    "me_only": "model-exchange-only FMU (must be refused)",
+    "me_only": "model-exchange-only FMU (run as a Model Exchange component)",
     "gyro_wrong_names": "Simulink-style names (passes with its mapping.json)",
     "gyro_wrong_units": "deg / km/h / N instead of rad / m/s / N.m, and an unknown unit",
     "gyro_wrong_causality": "inputs as parameters, outputs as locals, Real enable, 2.5 ms step",
