@@ -72,7 +72,8 @@ typedef struct {           /* everything a run needs; pointers stay owned by Pyt
 typedef struct {
     int64_t n_done;     /* steps completed (and recorded) */
     int64_t code;       /* RUN_* below */
-    int64_t err;        /* operand 'err' of the failing operation */
+    int64_t err;        /* operand 'err' of the failing operation (while running: of the
+                           FMI call under way, see MARK) */
     int64_t status;     /* FMI status of a failed call */
 } Result;
 
@@ -124,6 +125,10 @@ static void blas_dot(const Program *p, const double *G, int64_t m, double *u)
                               p->H, 1, 0.0, u, 1);
 }
 
+/* The operation about to call an FMU, in res->err before the call: a thread or process
+ * that finds the call never returned (a hang, a crash of the process) reads which it was. */
+#define MARK(res, e) __atomic_store_n(&(res)->err, (e), __ATOMIC_RELAXED)
+
 /* One macro step n at time t: the phase's operations. Returns RUN_OK or a failure code. */
 static int64_t run_phase(const Program *p, const int64_t *op, double t, Result *res)
 {
@@ -151,6 +156,7 @@ static int64_t run_phase(const Program *p, const int64_t *op, double t, Result *
         }
         case OP_SET_REAL: {
             const Comp *c = p->comps + op[1];
+            MARK(res, op[5]);
             st = c->set_real(c->c, PTR(const vr_t *, op[2]), (size_t)op[3],
                              PTR(const double *, op[4]));
             if (st > 1) { res->err = op[5]; res->status = st; return RUN_FMI; }
@@ -165,6 +171,7 @@ static int64_t run_phase(const Program *p, const int64_t *op, double t, Result *
             int boolean = op[0] == OP_SET_BOOL;
             for (int64_t j = 0; j < op[3]; j++)
                 buf[j] = boolean ? (p->Z[zi[j]] != 0) : p->Z[zi[j]];
+            MARK(res, op[6]);
             st = (boolean ? c->set_boolean : c->set_integer)(
                 c->c, PTR(const vr_t *, op[2]), (size_t)op[3], buf);
             if (st > 1) { res->err = op[6]; res->status = st; return RUN_FMI; }
@@ -173,6 +180,7 @@ static int64_t run_phase(const Program *p, const int64_t *op, double t, Result *
         }
         case OP_DO_STEP: {
             const Comp *c = p->comps + op[1];
+            MARK(res, op[3]);
             st = c->do_step(c->c, t, p->fconst[op[2]], 1);
             if (st > 1) { res->err = op[3]; res->status = st; return RUN_FMI; }
             op += 4;
@@ -180,6 +188,7 @@ static int64_t run_phase(const Program *p, const int64_t *op, double t, Result *
         }
         case OP_GET_REAL: {
             const Comp *c = p->comps + op[1];
+            MARK(res, op[5]);
             st = c->get_real(c->c, PTR(const vr_t *, op[2]), (size_t)op[3],
                              PTR(double *, op[4]));
             if (st > 1) { res->err = op[5]; res->status = st; return RUN_FMI; }
@@ -189,6 +198,7 @@ static int64_t run_phase(const Program *p, const int64_t *op, double t, Result *
         case OP_GET_INT:
         case OP_GET_BOOL: {
             const Comp *c = p->comps + op[1];
+            MARK(res, op[5]);
             st = (op[0] == OP_GET_BOOL ? c->get_boolean : c->get_integer)(
                 c->c, PTR(const vr_t *, op[2]), (size_t)op[3], PTR(int *, op[4]));
             if (st > 1) { res->err = op[5]; res->status = st; return RUN_FMI; }
@@ -248,7 +258,8 @@ int64_t step_kernel_run(const Program *p, int64_t n0, int64_t n1, Result *res)
             for (int64_t j = 0; j < p->nz; j++)
                 p->rec_z[row * p->nz + j] = (double)p->Z[j];
         }
-        res->n_done = row;
+        /* release: the rows below n_done are complete for a thread that reads n_done */
+        __atomic_store_n(&res->n_done, row, __ATOMIC_RELEASE);
     }
     return RUN_OK;
 }

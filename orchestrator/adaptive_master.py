@@ -171,14 +171,21 @@ class AdaptiveMaster:
             self.zrows.append([self.zval.get((ci, v.name), 0) if i is None else 0
                                for i, (ci, v) in zip(self.rec_y, self.recorded, strict=True)])
 
-    def data(self):
-        """(time, 2-D array rows x recorded variables) of the accepted points so far."""
-        n = len(self.times)
+    def completed(self):
+        """Accepted points recorded for good (another thread may read them with :meth:`data`
+        while the run goes on: the lists only grow)."""
+        n = min(len(self.times), len(self.rows))
+        return min(n, len(self.zrows)) if any(i is None for i in self.rec_y) else n
+
+    def data(self, lo=0, hi=None):
+        """(time, 2-D array rows x recorded variables) of the accepted points ``lo`` to
+        ``hi`` (default: all so far)."""
+        n = (len(self.times) if hi is None else hi) - lo
         out = np.empty((n, len(self.names)))
-        Y = np.array(self.rows) if n else np.zeros((0, self.Hist.shape[1]))
+        Y = np.array(self.rows[lo:lo + n]) if n else np.zeros((0, self.Hist.shape[1]))
         for j, i in enumerate(self.rec_y):
-            out[:, j] = Y[:, i] if i is not None else [r[j] for r in self.zrows]
-        return np.array(self.times), out
+            out[:, j] = Y[:, i] if i is not None else [r[j] for r in self.zrows[lo:lo + n]]
+        return np.array(self.times[lo:lo + n]), out
 
     # ------------------------------------------------------------------ states
 

@@ -111,6 +111,7 @@ class FMUInstance:
         self.fmu = None
         self.instantiated = False
         self.failed_status = None   # 'error' / 'fatal' after a failed call
+        self.breadcrumbs = None     # the run's orchestrator.breadcrumbs.Breadcrumbs
         self._cache = None
         self._tmp = None
         try:
@@ -206,6 +207,8 @@ class FMUInstance:
         self.instantiated = True
 
     def _call(self, fname, *args):
+        if self.breadcrumbs is not None:
+            self.breadcrumbs.call(self.name, fname, self.time)
         status = self.fmu._functions[fname](self.component, *args)
         if status > 1:
             self.raise_status(fname, status)

@@ -48,6 +48,7 @@ class Recorder:
         self._has_z = master.nz > 0
         self.t0, self.h = t0, h
         self.rows = 0
+        self.live = None     # a stepping kernel's result record (``n_done``), while it runs
 
     def record(self, row, n_done):
         """Store the values after ``n_done`` steps into row ``row``."""
@@ -62,35 +63,106 @@ class Recorder:
         and sets :attr:`rows`)."""
         return self._dy, self._dz
 
-    def data(self):
-        """(time, 2-D array rows x variables) of the rows recorded so far."""
-        n = self.rows
-        out = np.empty((n, len(self.names)))
+    def completed(self):
+        """Rows recorded for good, also while a stepping kernel runs in another thread (it
+        counts them per step): rows below this are never written again, so another thread
+        may read them with :meth:`data` while the run goes on."""
+        live = self.live
+        return max(self.rows, live.n_done + 1) if live is not None else self.rows
+
+    def data(self, lo=0, hi=None):
+        """(time, 2-D array rows x variables) of rows ``lo <= row < hi`` (default: every row
+        recorded so far)."""
+        n = self.rows if hi is None else hi
+        out = np.empty((n - lo, len(self.names)))
         for kind, src in (("y", self._dy), ("z", self._dz)):
             js = [j for j, (k, _) in enumerate(self._cols) if k == kind]
             if js:      # one row-wise gather per kind: a column at a time was ~2 ms each
-                out[:, js] = src[:n, [self._cols[j][1] for j in js]]
-        return self.t0 + self.h * np.arange(n), out
+                out[:, js] = src[lo:n, [self._cols[j][1] for j in js]]
+        return self.t0 + self.h * np.arange(lo, n), out
 
 
 def write_csv(path, time, names, data):
     """``time`` + one column per name; values with 17 significant digits (round-trip exact)."""
     path = Path(path)
-    table = np.column_stack([time, data]) if len(names) else time[:, None]
-    header = ",".join(["time"] + list(names))
-    # the bytes of np.savetxt(fmt="%.17g", delimiter=","), formatted a block of rows per
-    # %-operation: savetxt's per-row call and numpy scalars cost ~20 % on top of the
-    # float-to-text conversion itself (~0.4 us per value, the rest of the time)
-    row = ",".join(["%.17g"] * table.shape[1]) + "\n"
     with open(path, "w", encoding="utf-8", newline="\n") as f:
-        f.write(header + "\n")
-        for i in range(0, len(table), _CSV_BLOCK):
-            block = table[i:i + _CSV_BLOCK]
-            f.write((row * len(block)) % tuple(block.ravel().tolist()))
+        _csv_header(f, names)
+        _csv_rows(f, time, data)
     return path
 
 
+def _csv_header(f, names):
+    f.write(",".join(["time"] + list(names)) + "\n")
+
+
+def _csv_rows(f, time, data):
+    """Rows of results.csv: the bytes of np.savetxt(fmt="%.17g", delimiter=","), formatted a
+    block of rows per %-operation (savetxt's per-row call and numpy scalars cost ~20 % on top
+    of the float-to-text conversion itself, ~0.4 us per value)."""
+    table = np.column_stack([time, data]) if data.shape[1] else np.asarray(time)[:, None]
+    row = ",".join(["%.17g"] * table.shape[1]) + "\n"
+    for i in range(0, len(table), _CSV_BLOCK):
+        block = table[i:i + _CSV_BLOCK]
+        f.write((row * len(block)) % tuple(block.ravel().tolist()))
+
+
 _CSV_BLOCK = 1024
+
+
+class ResultsWriter:
+    """A run folder written while the run goes on: ``manifest.json`` with status
+    ``incomplete`` from the start, ``results.csv`` appended (header, then the rows completed
+    so far) and flushed on every :meth:`flush`, so that a process that dies (``kill -9``, a
+    segfault in an FMU) leaves a valid CSV of every row up to the last flush. :meth:`finish`
+    appends the rest and writes ``results.mat`` and the final manifest: the same files as
+    :func:`write_run_folder` (results.csv byte for byte).
+
+    Only one thread may use a writer (the manifest's temporary file is not shared).
+    """
+
+    def __init__(self, out_dir, manifest):
+        self.out = Path(out_dir)
+        self.csv, self.names = None, None
+        self.rows = 0
+        self.time = None
+        self.write_manifest(manifest)
+
+    def write_manifest(self, manifest):
+        """The interim manifest: status ``incomplete``, what results.csv holds so far."""
+        m = dict(manifest, status="incomplete")
+        m["results_written"] = {"rows": self.rows, "time": self.time}
+        write_manifest(self.out / "manifest.json", m)
+
+    def flush(self, names, rows):
+        """Append ``rows`` = (time, data) to results.csv (opened with ``names``' header on
+        the first call) and flush it to the operating system."""
+        if self.csv is None:
+            self.csv = open(self.out / "results.csv", "w", encoding="utf-8", newline="\n")
+            self.names = list(names)
+            _csv_header(self.csv, names)
+        t, data = rows
+        if len(t):
+            _csv_rows(self.csv, t, data)
+            self.rows += len(t)
+            self.time = float(t[-1])
+        self.csv.flush()
+
+    def finish(self, time, names, data, manifest):
+        """The final run folder: results.csv completed from row :attr:`rows` of ``time`` /
+        ``data`` (or written whole when nothing was appended), results.mat, manifest.json."""
+        if self.csv is None or list(names) != self.names or len(time) < self.rows:
+            self.close()
+            write_csv(self.out / "results.csv", time, names, data)
+        else:
+            _csv_rows(self.csv, time[self.rows:], data[self.rows:])
+            self.close()
+        write_mat(self.out / "results.mat", time, names, data)
+        write_manifest(self.out / "manifest.json", manifest)
+        return self.out
+
+    def close(self):
+        if self.csv is not None and not self.csv.closed:
+            self.csv.close()
 
 
 def matlab_names(names):

@@ -3,8 +3,6 @@
 import dataclasses
 import logging
 import math
-import signal
-import threading
 import time as _time
 
 import numpy as np
@@ -13,6 +11,7 @@ from . import __version__, step_kernel
 from .adaptive import check_settings, component_rates, rollback_support, step_quantum
 from .algorithms import Master
 from .bonds import ssd_bonds
+from .breadcrumbs import Breadcrumbs, describe
 from .errors import OrchestratorError, OutputError, SimulationError, SimulationInterrupted
 from .fmu_instance import FMUInstance
 from .graph import algebraic_loops, gauss_seidel_order
@@ -20,16 +19,17 @@ from .initialisation import initialise
 from .multirate import resolve_steps
 from .observers import (
     Recorder,
+    ResultsWriter,
     package_versions,
     write_csv,
     write_manifest,
     write_mat,
-    write_run_folder,
 )
 from .schema import check_schema
 from .sources import make_sources
 from .ssd import read_ssd
 from .ssp import open_ssp
+from .supervisor import GRACE, Abandoned, Stop, supervise
 from .system import load_system, parse_overrides, select_variables
 
 log = logging.getLogger("orchestrator")
@@ -97,25 +97,13 @@ class RunSettings:
     quantum: float = None        # the step all of them divide, whether every FMU can roll
     rollback: bool = False       # back, and its stop time
     end_time: float = None
+    breadcrumbs: object = None   # path of the run's breadcrumb file (orchestrator.breadcrumbs)
 
     @property
     def stop_time(self):
         if self.end_time is not None:
             return self.end_time
         return self.start_time + self.n_steps * self.step
-
-
-class _Stop:
-    """Signal flag set by SIGINT/SIGTERM during a run (checked between phases and steps)."""
-    def __init__(self):
-        self.signal = None
-
-    def __call__(self, signum, frame):
-        self.signal = signal.Signals(signum).name
-
-    def check(self, t):
-        if self.signal:
-            raise SimulationInterrupted(f"interrupted by {self.signal}", time=t)
 
 
 def _steps(start, stop, step):
@@ -136,7 +124,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
              raise_on_failure=True, component_steps=None, cache=None, tolerance=None,
              min_step=None, max_step=None, coupling="explicit", coupling_tolerance=1e-6,
              max_iterations=50, acceleration="anderson", power_bonds=None,
-             trace_coupling=False):
+             trace_coupling=False, breadcrumbs=None):
     """Run a co-simulation of the system in an SSP.
 
     Parameters
@@ -189,6 +177,9 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         Variable-step/iterative runs: keep, per accepted step, the value every connected input
         was held at and its estimated defect (``result.steps['coupling']``; 16 bytes per
         connection and step, so off by default).
+    breadcrumbs : path-like, optional
+        A small file that says at every moment what the run is doing (phase, component, FMI
+        call, time; :mod:`orchestrator.breadcrumbs`), left behind if the process dies.
 
     Returns
     -------
@@ -214,7 +205,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
                                           init_tolerance=init_tolerance,
                                           init_max_iterations=init_max_iterations,
                                           progress=progress, cache=cache,
-                                          raise_on_failure=raise_on_failure), wall0=wall0)
+                                          raise_on_failure=raise_on_failure,
+                                          breadcrumbs=breadcrumbs), wall0=wall0)
         if step is None:
             raise SimulationError("no macro step given")
         n_steps = _steps(float(t0), float(t1), float(step))
@@ -230,7 +222,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
             start_time=float(t0), step=float(step), n_steps=n_steps, algorithm=algorithm,
             extrapolation=extrapolation, step_multiples=tuple(multiples),
             init_tolerance=init_tolerance, init_max_iterations=init_max_iterations,
-            out_dir=out_dir, progress=progress, raise_on_failure=raise_on_failure, cache=cache)
+            out_dir=out_dir, progress=progress, raise_on_failure=raise_on_failure, cache=cache,
+            breadcrumbs=breadcrumbs)
         return _run(system, pkg, manifest, recorded, sources, settings, wall0)
 
 
@@ -327,100 +320,36 @@ def _base_manifest(pkg, system, ssp_path, algorithm, extrapolation, t0, t1, step
         "input_manipulators": [s.label for s in sources],
         "recorded": len(recorded),
         "package_versions": package_versions(),
-        "status": "running",
+        "status": "incomplete",
     }
 
 
 def _run(system, pkg, manifest, recorded, sources, settings, wall0):
-    """Load, initialise and step the system; free every FMU and keep the results up to the
-    last good step also after a failure or an interrupt (docs/orchestrator.md)."""
-    t0, h, n_steps, out_dir = settings.start_time, settings.step, settings.n_steps, \
-        settings.out_dir
-    instances, failure, error, rec, adaptive_rec = [], None, None, None, None
-    stop = _Stop()
-    old_handlers = {}
-    bar = None
-    n_done = 0
+    """Load, initialise and step the system in a supervised worker thread
+    (:mod:`orchestrator.supervisor`); free every FMU and keep the results up to the last good
+    step also after a failure or an interrupt, and write them while the run goes on
+    (docs/orchestrator.md)."""
+    out_dir = settings.out_dir
+    run = _RunState(Breadcrumbs(settings.breadcrumbs))
+    writer = _writer(out_dir, manifest)
     try:
-        if threading.current_thread() is threading.main_thread():
-            # installed for the whole run: an interrupt while loading or initialising also
-            # ends with every FMU freed and the run folder written
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                old_handlers[sig] = signal.signal(sig, stop)
-        for c in system.components:
-            instances.append(FMUInstance(c.name, c.fmu_path, c.model_description,
-                                         cache=settings.cache, sha256=c.sha256))
-            stop.check(t0)
-        for inst in instances:
-            inst.instantiate()
-        stop.check(t0)
-        if settings.adaptive is not None:
-            rec = _run_adaptive(system, instances, recorded, sources, settings, manifest, stop)
-            adaptive_rec = rec
-            rec.run(t0, settings.stop_time, settings.quantum, stop, _fraction_tick(settings))
-            n_done = rec.n_done
-            raise _Done
-        master = Master(system, instances, settings.algorithm, settings.extrapolation,
-                        recorded, sources, settings.step_multiples)
-        manifest["settings"].update(master.describe())
-        if master.loops:
-            log.warning("algebraic loop(s): %s", "; ".join(" -> ".join(lp)
-                                                          for lp in master.loops))
-        manifest["initialisation"] = initialise(system, instances, t0, settings.stop_time,
-                                                settings.init_tolerance,
-                                                settings.init_max_iterations)
-        master.read_outputs()
-        rec = Recorder(master, recorded, n_steps + 1, t0, h)
-        rec.record(0, 0)
-        stop.check(t0)
-        _write_running(out_dir, manifest)
-        bar, tick, every = _progress(settings.progress, n_steps)
-        run_steps = _stepper(master, rec, t0, h, manifest)
-        while n_done < n_steps:          # chunks of `every` steps: ticks and signals between
-            n_done = run_steps(n_done, min(n_done + every, n_steps))
-            if n_done % every == 0:
-                if stop.signal:
-                    raise SimulationInterrupted(f"interrupted by {stop.signal}",
-                                                time=t0 + n_done * h)
-                if tick:
-                    tick(n_done)
-        if stop.signal:
-            raise SimulationInterrupted(f"interrupted by {stop.signal}", time=t0 + n_done * h)
-    except _Done:
-        pass
-    except OrchestratorError as exc:
-        error = exc
-        n_done = _steps_done(rec, adaptive_rec, n_done)
-    except KeyboardInterrupt:
-        n_done = _steps_done(rec, adaptive_rec, n_done)
-        error = SimulationInterrupted("interrupted by SIGINT", time=_now(adaptive_rec, t0,
-                                                                            n_done, h))
-    except Exception as exc:   # a bug must not lose the steps already computed either
-        n_done = _steps_done(rec, adaptive_rec, n_done)
-        log.debug("internal error during the run", exc_info=True)
-        error = OrchestratorError(f"internal error: {type(exc).__name__}: {exc}",
-                                  time=_now(adaptive_rec, t0, n_done, h))
-    finally:
-        if adaptive_rec is not None:
-            adaptive_rec.close()
-        for sig, hnd in old_handlers.items():
-            signal.signal(sig, hnd)
-        if bar is not None:
-            bar.close()
-        logs = {inst.name: list(inst.log_lines) for inst in instances}
-        for inst in instances:
-            try:
-                inst.close(terminate=error is None or inst.failed_status is None)
-            except Exception as exc:   # freeing must not mask the run's own result
-                log.error("freeing component '%s' failed: %s", inst.name, exc)
-    if rec is not None:
+        supervise(lambda: _execute(system, manifest, recorded, sources, settings, run),
+                  run.stop, lambda: _flush(writer, run, manifest))
+    except Abandoned:
+        _abandon(run, settings)
+    rec, adaptive_rec, error, n_done = run.rec, run.adaptive_rec, run.error, run.n_done
+    if run.abandoned:
+        t, data = rec.data(0, rec.completed())
+        names = rec.names
+    elif rec is not None:
         t, data = rec.data()
         names = rec.names
     else:
         t, data, names = np.zeros(0), np.zeros((0, len(recorded))), []
-    if adaptive_rec is not None:
+    if adaptive_rec is not None and not run.abandoned:
         n_done = adaptive_rec.n_done
         manifest["adaptive"].update(adaptive_rec.report())
+    logs = run.logs
     manifest["steps_completed"] = n_done
     manifest["wall_time_s"] = round(_time.perf_counter() - wall0, 6)
     manifest["fmu_log"] = {k: v for k, v in logs.items() if v}
@@ -436,17 +365,19 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
         manifest["failure"] = failure
         manifest["last_good_time"] = float(t[-1]) if len(t) else None
     steps = None
-    if adaptive_rec is not None:
+    if adaptive_rec is not None and not run.abandoned:
         steps = adaptive_rec.history.columns()
         if settings.adaptive.trace:
             steps["coupling"] = adaptive_rec.coupling_trace()
     result = SimulationResult(t, names, data, manifest, out_dir, steps)
+    if not run.abandoned:
+        run.crumbs.close()
     if out_dir is not None:
         try:
-            if adaptive_rec is not None:
+            if adaptive_rec is not None and not run.abandoned:
                 from pathlib import Path
                 adaptive_rec.history.write_csv(Path(out_dir) / "steps.csv")
-            write_run_folder(out_dir, t, names, data, manifest)
+            writer.finish(t, names, data, manifest)
         except OSError as exc:
             out_err = OutputError(f"cannot write the run folder: {exc.strerror or exc}",
                                   file=out_dir)
@@ -462,11 +393,156 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     return result
 
 
-def _stepper(master, rec, t0, h, manifest):
+class _RunState:
+    """What the worker thread of a run has built so far, read by the supervising thread:
+    the FMU instances, the recorder (fixed step) or variable-step master, the outcome."""
+
+    def __init__(self, crumbs):
+        self.crumbs = crumbs
+        self.stop = Stop()
+        self.instances = []
+        self.rec = None            # Recorder, or the AdaptiveMaster (it records itself)
+        self.adaptive_rec = None
+        self.error = None
+        self.n_done = 0
+        self.logs = {}
+        self.abandoned = False
+
+
+def _writer(out_dir, manifest):
+    """The run folder's :class:`ResultsWriter` (manifest 'incomplete' from now on)."""
+    if out_dir is None:
+        return None
+    try:
+        return ResultsWriter(out_dir, manifest)
+    except OSError as exc:
+        raise OutputError(f"cannot write manifest.json: {exc.strerror or exc}",
+                          file=out_dir) from None
+
+
+def _flush(writer, run, manifest):
+    """Append the rows completed since the last flush to results.csv (supervising thread)."""
+    rec = run.rec
+    if writer is None:
+        return
+    try:
+        if rec is not None:
+            n = rec.completed()
+            if n > writer.rows:
+                writer.flush(rec.names, rec.data(writer.rows, n))
+        writer.write_manifest(manifest)
+    except (OSError, RuntimeError, ValueError) as exc:
+        # the run goes on; the final write reports a folder that cannot be written
+        log.debug("flushing the results failed: %s", exc)
+
+
+def _abandon(run, settings):
+    """The worker did not stop after a signal: the outcome from what it has completed."""
+    run.abandoned = True
+    info = run.crumbs.where()
+    rec = run.rec
+    rows = rec.completed() if rec is not None else 0
+    t_last = settings.start_time if rec is None or rows == 0 else \
+        float(rec.data(rows - 1, rows)[0][0])
+    run.n_done = max(rows - 1, 0)
+    run.error = SimulationInterrupted(
+        f"interrupted by {run.stop.signal}; the run did not stop within {GRACE:g} s: "
+        f"{describe(info)} had not returned (that FMU was not freed)",
+        component=info.get("component"), time=t_last)
+    run.logs = {inst.name: list(inst.log_lines) for inst in list(run.instances)}
+
+
+def _execute(system, manifest, recorded, sources, settings, run):
+    """The run itself, in the worker thread: load, instantiate, initialise, step; every FMU
+    freed at the end. The outcome goes into ``run`` (the error, steps done, FMU logs)."""
+    t0, h, n_steps = settings.start_time, settings.step, settings.n_steps
+    instances, stop, crumbs = run.instances, run.stop, run.crumbs
+    error, bar, n_done = None, None, 0
+    try:
+        for c in system.components:
+            crumbs.mark("loading", c.name)
+            inst = FMUInstance(c.name, c.fmu_path, c.model_description, cache=settings.cache,
+                               sha256=c.sha256)
+            inst.breadcrumbs = crumbs
+            instances.append(inst)
+            stop.check(t0)
+        for inst in instances:
+            crumbs.mark("instantiating", inst.name, "fmi2Instantiate")
+            inst.instantiate()
+        stop.check(t0)
+        if settings.adaptive is not None:
+            crumbs.mark("initialising")
+            rec = _run_adaptive(system, instances, recorded, sources, settings, manifest, stop)
+            run.rec = run.adaptive_rec = rec
+            crumbs.mark("stepping")
+            rec.run(t0, settings.stop_time, settings.quantum, stop, _fraction_tick(settings))
+            n_done = rec.n_done
+            raise _Done
+        master = Master(system, instances, settings.algorithm, settings.extrapolation,
+                        recorded, sources, settings.step_multiples)
+        manifest["settings"].update(master.describe())
+        if master.loops:
+            log.warning("algebraic loop(s): %s", "; ".join(" -> ".join(lp)
+                                                          for lp in master.loops))
+        crumbs.mark("initialising")
+        manifest["initialisation"] = initialise(system, instances, t0, settings.stop_time,
+                                                settings.init_tolerance,
+                                                settings.init_max_iterations)
+        crumbs.mark("reading the outputs after initialisation", time=t0)
+        master.read_outputs()
+        rec = Recorder(master, recorded, n_steps + 1, t0, h)
+        rec.record(0, 0)
+        stop.check(t0)
+        bar, tick, every = _progress(settings.progress, n_steps)
+        crumbs.mark("stepping", time=t0)
+        run_steps = _stepper(master, rec, t0, h, manifest, crumbs)
+        run.rec = rec
+        while n_done < n_steps:          # chunks of `every` steps: ticks and signals between
+            n_done = run_steps(n_done, min(n_done + every, n_steps))
+            if n_done % every == 0:
+                if stop.signal:
+                    raise SimulationInterrupted(f"interrupted by {stop.signal}",
+                                                time=t0 + n_done * h)
+                if tick:
+                    tick(n_done)
+        if stop.signal:
+            raise SimulationInterrupted(f"interrupted by {stop.signal}", time=t0 + n_done * h)
+    except _Done:
+        pass
+    except OrchestratorError as exc:
+        error = exc
+        n_done = _steps_done(run.rec, run.adaptive_rec, n_done)
+    except KeyboardInterrupt:
+        n_done = _steps_done(run.rec, run.adaptive_rec, n_done)
+        error = SimulationInterrupted("interrupted by SIGINT", time=_now(run.adaptive_rec, t0,
+                                                                            n_done, h))
+    except Exception as exc:   # a bug must not lose the steps already computed either
+        n_done = _steps_done(run.rec, run.adaptive_rec, n_done)
+        log.debug("internal error during the run", exc_info=True)
+        error = OrchestratorError(f"internal error: {type(exc).__name__}: {exc}",
+                                  time=_now(run.adaptive_rec, t0, n_done, h))
+    finally:
+        if run.adaptive_rec is not None:
+            run.adaptive_rec.close()
+        if bar is not None:
+            bar.close()
+        logs = {inst.name: list(inst.log_lines) for inst in instances}
+        for inst in instances:
+            crumbs.mark("freeing", inst.name)
+            try:
+                inst.close(terminate=error is None or inst.failed_status is None)
+            except Exception as exc:   # freeing must not mask the run's own result
+                log.error("freeing component '%s' failed: %s", inst.name, exc)
+        crumbs.mark("finished")
+        if not run.abandoned:
+            run.error, run.n_done, run.logs = error, n_done, logs
+
+
+def _stepper(master, rec, t0, h, manifest, crumbs=None):
     """``run(n0, n1)``: steps n0 <= n < n1, each recorded, by the C step kernel when it can
     run this master (:mod:`orchestrator.step_kernel`), else by the Python loop; returns n1.
     On a failure the steps before it are done and recorded (``rec.rows``)."""
-    kernel, label = step_kernel.runner(master, rec, t0, h)
+    kernel, label = step_kernel.runner(master, rec, t0, h, crumbs)
     manifest["settings"]["step_kernel"] = label
     if kernel is not None:
         return kernel.run
@@ -497,18 +573,6 @@ def _now(adaptive_rec, t0, n_done, h):
         else t0 + n_done * h
 
 
-def _write_running(out_dir, manifest):
-    """manifest.json with status 'running' when stepping starts."""
-    if out_dir is None:
-        return
-    from pathlib import Path
-    try:
-        write_manifest(Path(out_dir) / "manifest.json", manifest)
-    except OSError as exc:
-        raise OutputError(f"cannot write manifest.json: {exc.strerror or exc}",
-                          file=out_dir) from None
-
-
 def _run_adaptive(system, instances, recorded, sources, settings, manifest, stop):
     """Build the variable-step master, initialise, read the first sample."""
     from .adaptive_master import AdaptiveMaster
@@ -524,7 +588,6 @@ def _run_adaptive(system, instances, recorded, sources, settings, manifest, stop
                                             settings.init_max_iterations)
     drv.read_outputs(settings.start_time)
     stop.check(settings.start_time)
-    _write_running(settings.out_dir, manifest)
     return drv
 
 

@@ -342,7 +342,7 @@ class KernelRunner:
     own Python code), same recorded rows.
     """
 
-    def __init__(self, lib, master, recorder, t0, h):
+    def __init__(self, lib, master, recorder, t0, h, crumbs=None):
         if master._h != h:
             master._build_plans(h)
         self.lib, self.master, self.rec, self.t0, self.h = lib, master, recorder, t0, h
@@ -372,7 +372,12 @@ class KernelRunner:
             dz.shape[1], dy.ctypes.data, dz.ctypes.data, *(blas or (None, None, False)))
         self.label = "c" if not comp.inexact else \
             "c (sparse sums: numpy's BLAS not found; multi-term inputs may differ by ulps)"
-        self.res = _Result()
+        # the result record, in the run's breadcrumbs when it has them: the kernel marks every
+        # FMI call in it, so a call that never returns (or kills the process) can be named
+        self.res = _Result() if crumbs is None else crumbs.kernel(
+            _Result, [s.inst.name for s in master.slots],
+            [(e[1], e[2], e[3] or 0.0) if e[0] == "fmi" else None for e in self.errors], t0, h)
+        recorder.live = self.res
         self._run = lib.step_kernel_run
         self._pprog, self._pres = ctypes.byref(self.prog), ctypes.byref(self.res)
 
@@ -412,11 +417,12 @@ class KernelRunner:
                                 f"{res.err})", time=t)
 
 
-def runner(master, recorder, t0, h):
-    """``(KernelRunner, 'c')`` or ``(None, reason)`` (then step with the Python loop)."""
+def runner(master, recorder, t0, h, crumbs=None):
+    """``(KernelRunner, 'c')`` or ``(None, reason)`` (then step with the Python loop).
+    ``crumbs``: the run's :class:`~orchestrator.breadcrumbs.Breadcrumbs`."""
     lib, reason = load()
     reason = reason or unsupported(master)
     if reason:
         return None, reason
-    kernel = KernelRunner(lib, master, recorder, t0, h)
+    kernel = KernelRunner(lib, master, recorder, t0, h, crumbs)
     return kernel, kernel.label
