@@ -29,7 +29,7 @@ from .schema import check_schema
 from .sources import make_sources
 from .ssd import read_ssd
 from .ssp import open_ssp
-from .supervisor import GRACE, Abandoned, Stop, supervise
+from .supervisor import FLUSH_INTERVAL, GRACE, Abandoned, Stop, supervise
 from .system import load_system, parse_overrides, select_variables
 
 log = logging.getLogger("orchestrator")
@@ -331,17 +331,17 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     (docs/orchestrator.md)."""
     out_dir = settings.out_dir
     run = _RunState(Breadcrumbs(settings.breadcrumbs))
-    writer = _writer(out_dir, manifest)
+    flusher = _Flusher(out_dir, run, manifest)
     try:
         supervise(lambda: _execute(system, manifest, recorded, sources, settings, run),
-                  run.stop, lambda: _flush(writer, run, manifest))
+                  run.stop, flusher)
     except Abandoned:
         _abandon(run, settings)
     rec, adaptive_rec, error, n_done = run.rec, run.adaptive_rec, run.error, run.n_done
-    if run.abandoned:
+    if run.abandoned and rec is not None:
         t, data = rec.data(0, rec.completed())
         names = rec.names
-    elif rec is not None:
+    elif rec is not None and not run.abandoned:
         t, data = rec.data()
         names = rec.names
     else:
@@ -377,7 +377,7 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
             if adaptive_rec is not None and not run.abandoned:
                 from pathlib import Path
                 adaptive_rec.history.write_csv(Path(out_dir) / "steps.csv")
-            writer.finish(t, names, data, manifest)
+            flusher.writer().finish(t, names, data, manifest)
         except OSError as exc:
             out_err = OutputError(f"cannot write the run folder: {exc.strerror or exc}",
                                   file=out_dir)
@@ -409,31 +409,35 @@ class _RunState:
         self.abandoned = False
 
 
-def _writer(out_dir, manifest):
-    """The run folder's :class:`ResultsWriter` (manifest 'incomplete' from now on)."""
-    if out_dir is None:
-        return None
-    try:
-        return ResultsWriter(out_dir, manifest)
-    except OSError as exc:
-        raise OutputError(f"cannot write manifest.json: {exc.strerror or exc}",
-                          file=out_dir) from None
+class _Flusher:
+    """The supervising thread's view of the run folder: from the moment stepping starts,
+    manifest.json says 'incomplete' and results.csv gets the rows completed so far, every
+    ``FLUSH_INTERVAL`` seconds (:class:`~orchestrator.observers.ResultsWriter`)."""
 
+    def __init__(self, out_dir, run, manifest):
+        self.out_dir, self.run, self.manifest = out_dir, run, manifest
+        self._writer = None
+        self.next = 0.0
 
-def _flush(writer, run, manifest):
-    """Append the rows completed since the last flush to results.csv (supervising thread)."""
-    rec = run.rec
-    if writer is None:
-        return
-    try:
-        if rec is not None:
+    def writer(self):
+        if self._writer is None:
+            self._writer = ResultsWriter(self.out_dir, self.manifest)
+        return self._writer
+
+    def __call__(self, now):
+        rec = self.run.rec
+        if self.out_dir is None or rec is None or (self._writer is not None and now < self.next):
+            return
+        self.next = now + FLUSH_INTERVAL
+        try:
+            w = self.writer()
             n = rec.completed()
-            if n > writer.rows:
-                writer.flush(rec.names, rec.data(writer.rows, n))
-        writer.write_manifest(manifest)
-    except (OSError, RuntimeError, ValueError) as exc:
-        # the run goes on; the final write reports a folder that cannot be written
-        log.debug("flushing the results failed: %s", exc)
+            if n > w.rows:
+                w.flush(rec.names, rec.data(w.rows, n))
+                w.write_manifest(self.manifest)
+        except (OSError, RuntimeError, ValueError) as exc:
+            # the run goes on; the final write reports a folder that cannot be written
+            log.debug("flushing the results failed: %s", exc)
 
 
 def _abandon(run, settings):

@@ -52,12 +52,12 @@ class Abandoned(Exception):
     """The worker did not stop within ``GRACE`` seconds of a signal (it is in an FMU call)."""
 
 
-def supervise(body, stop, on_wait=None, grace=GRACE, flush_interval=FLUSH_INTERVAL):
+def supervise(body, stop, on_wait=None, grace=GRACE):
     """Run ``body()`` in a worker thread and return its value (or raise its exception).
 
     Raises :class:`Abandoned` when ``stop`` was signalled and the body did not end within
-    ``grace`` seconds; the worker thread is then left running. ``on_wait()`` is called every
-    ``flush_interval`` seconds while the body runs.
+    ``grace`` seconds; the worker thread is then left running. ``on_wait(now)`` is called
+    every ``POLL`` seconds while the body runs (``now``: ``time.monotonic()``).
     """
     box = {}
 
@@ -76,7 +76,6 @@ def supervise(body, stop, on_wait=None, grace=GRACE, flush_interval=FLUSH_INTERV
     worker = threading.Thread(target=target, name="orchestrator-run", daemon=True)
     try:
         worker.start()
-        next_flush = _time.monotonic() + flush_interval
         deadline = None
         while True:
             worker.join(POLL)
@@ -87,9 +86,8 @@ def supervise(body, stop, on_wait=None, grace=GRACE, flush_interval=FLUSH_INTERV
                 deadline = now + grace
             if deadline is not None and now >= deadline:
                 raise Abandoned()
-            if on_wait is not None and now >= next_flush:
-                on_wait()
-                next_flush = _time.monotonic() + flush_interval
+            if on_wait is not None:
+                on_wait(now)
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)

@@ -10,7 +10,8 @@
  *         3 fmi2GetReal once the FMU's time is past fail_time (the first fmi2GetReal after
  *           initialisation when fail_time < start time)
  * A hang sleeps in a loop (no core kept busy); signals do not end it. Before striking, the FMU
- * logs what it is about to do.
+ * logs what it is about to do. `delay` sleeps that long (wall clock) in every fmi2DoStep, so
+ * that a run lasts long enough for its results to be flushed before the fault.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stdarg.h>
@@ -21,7 +22,7 @@
 
 #include "fmi2Functions.h"
 
-enum { VR_U = 0, VR_Y, VR_FAIL_TIME, N_REAL };
+enum { VR_U = 0, VR_Y, VR_FAIL_TIME, VR_DELAY, N_REAL };
 enum { VRI_MODE = 0, VRI_WHERE, N_INT };
 enum { WHERE_DO_STEP = 1, WHERE_INIT = 2, WHERE_GET_REAL = 3 };
 
@@ -172,6 +173,12 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     double t1 = t + h;
     (void)noSetPrior;
     if (!c->initialised) { logmsg(c, fmi2Error, "fmi2DoStep before fmi2ExitInitializationMode"); return fmi2Error; }
+    if (c->r[VR_DELAY] > 0) {
+        struct timespec ts;
+        ts.tv_sec = (time_t)c->r[VR_DELAY];
+        ts.tv_nsec = (long)((c->r[VR_DELAY] - (double)ts.tv_sec) * 1e9);
+        nanosleep(&ts, NULL);
+    }
     if (t1 > c->r[VR_FAIL_TIME] + 1e-12) strike(c, WHERE_DO_STEP, "fmi2DoStep");
     c->time = t1;
     c->r[VR_Y] = t1 + 0.5 * c->r[VR_U];

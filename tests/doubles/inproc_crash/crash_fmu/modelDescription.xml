@@ -19,10 +19,12 @@
       <Real unit="m"/></ScalarVariable>
     <!-- 3 --><ScalarVariable name="fail_time" valueReference="2" causality="parameter" variability="fixed" initial="exact" description="the fault strikes in the first call (of the kind 'where' names) after this time">
       <Real unit="s" start="1e300"/></ScalarVariable>
-    <!-- 4 --><ScalarVariable name="mode" valueReference="0" causality="parameter" variability="fixed" initial="exact"
+    <!-- 4 --><ScalarVariable name="delay" valueReference="3" causality="parameter" variability="fixed" initial="exact" description="wall-clock delay in every fmi2DoStep">
+      <Real unit="s" start="0.0"/></ScalarVariable>
+    <!-- 5 --><ScalarVariable name="mode" valueReference="0" causality="parameter" variability="fixed" initial="exact"
       description="0 none, 1 segmentation fault, 2 abort, 3 exit(3), 4 hang (never returns)">
       <Integer start="0"/></ScalarVariable>
-    <!-- 5 --><ScalarVariable name="where" valueReference="1" causality="parameter" variability="fixed" initial="exact"
+    <!-- 6 --><ScalarVariable name="where" valueReference="1" causality="parameter" variability="fixed" initial="exact"
       description="1 fmi2DoStep, 2 fmi2ExitInitializationMode, 3 fmi2GetReal">
       <Integer start="1"/></ScalarVariable>
   </ModelVariables>
