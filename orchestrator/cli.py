@@ -90,6 +90,9 @@ def add_run_arguments(parser, ssp_required=True):
                              "(multi-rate; repeatable)")
     add_adaptive_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="run folder to write")
+    parser.add_argument("--breadcrumbs", default=None, metavar="FILE",
+                        help="keep in FILE what the run is doing (phase, component, FMI call, "
+                             "time), left behind if the process dies (orchestrator.breadcrumbs)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
     parser.add_argument("--verbose", action="store_true",
                         help="also print the FMUs' log messages (always in manifest.json)")
@@ -160,6 +163,7 @@ def run_from_args(args, default_ssp=None):
                        out_dir=args.out, progress=False if args.quiet else None,
                        inputs=inputs or None,
                        component_steps=getattr(args, "component_steps", None) or None,
+                       breadcrumbs=getattr(args, "breadcrumbs", None),
                        **adaptive_kwargs(args))
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - one line, not a trace
         return report(exc)
