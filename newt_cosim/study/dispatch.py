@@ -11,7 +11,7 @@ import time
 from .application import load_application
 from .errors import ClusterError
 from .table import STATUS_CRASHED
-from .worker import close_worker_cache, execute_run
+from .worker import close_worker_cache, crash_cause, execute_run
 
 #: Dask settings for the LocalCluster's workers. A run is one long CPU-bound task in the
 #: worker's compute thread; every wake-up of the worker's other threads takes the GIL from it.
@@ -26,6 +26,17 @@ WORKER_CONFIG = {
     "distributed.admin.tick.interval": "500ms",
 }
 
+#: The LocalCluster's scheduler: a run whose worker dies is not retried on other workers (an
+#: FMU that segfaults does so again; the row names the cause, see worker.crash_record), and a
+#: worker holds only the run it executes, so that a death takes no queued run with it.
+SCHEDULER_CONFIG = {
+    "distributed.scheduler.allowed-failures": 0,
+    "distributed.scheduler.worker-saturation": 1.0,
+}
+
+#: how often a run that was only queued on a worker that died is submitted again
+REQUEUE = 3
+
 
 def local_cluster(n_workers: int):
     import logging
@@ -35,7 +46,8 @@ def local_cluster(n_workers: int):
 
     # ":0": the scheduler's HTTP server (and dashboard, if bokeh is installed) on a free port;
     # None would still bind 8787 and warn when two sweeps run on one machine
-    with dask.config.set(WORKER_CONFIG):   # the nannies hand this config to their workers
+    # the nannies hand this config to their workers; the scheduler runs in this process
+    with dask.config.set({**WORKER_CONFIG, **SCHEDULER_CONFIG}):
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                             dashboard_address=":0", silence_logs=logging.ERROR)
 
@@ -65,14 +77,19 @@ def _connect(scheduler: str, timeout: float):
 
 def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
               max_workers: int | None = None, serial: bool = False, client=None,
-              progress: bool = True, connect_timeout: float = 30.0) -> dict:
+              progress: bool = True, connect_timeout: float = 30.0,
+              crash_dir: str | None = None) -> dict:
     """Execute ``tasks`` with :func:`execute_run` and pass each row to ``on_result``.
 
     ``serial``: in this process, one after the other. Otherwise a Dask ``client`` (given), a
     scheduler address, or a new LocalCluster of ``max_workers`` (default: CPU count) worker
     processes with one thread each. A worker that dies (e.g. a segfault in an FMU) gives a
-    ``crashed`` row after Dask's retries. Returns timing info: ``cluster_start_s`` (cluster
-    started or connected, workers warmed up by :func:`warm_up`), ``run_s``, ``workers``.
+    ``crashed`` row; on workers sharing this file system (not ``scheduler``) each run keeps
+    a crash record in ``crash_dir`` and the row names the component, FMI call, time and
+    signal (:func:`~.worker.crash_cause`), the run is not retried (our LocalCluster:
+    :data:`SCHEDULER_CONFIG`), and runs that had not started on the dead worker are
+    submitted again. Returns timing info: ``cluster_start_s`` (cluster started or
+    connected, workers warmed up by :func:`warm_up`), ``run_s``, ``workers``.
 
     Raises
     ------
@@ -133,11 +150,16 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
                 with open(tasks[0]["system"], "rb") as fh:
                     data = client.scatter(fh.read(), broadcast=True)
             limit = max_workers if (remote and max_workers) else len(tasks)
+            if crash_dir is not None and not remote:
+                tasks = [{**tk, "breadcrumbs": os.path.join(crash_dir, tk["key"])}
+                         for tk in tasks]
             pending = iter(tasks)
-            by_future = {}
+            by_future, tries = {}, {}
 
             def submit(task):
-                fut = client.submit(execute_run, task, data, pure=False, key=f"run-{task['key']}")
+                n = tries[task["key"]] = tries.get(task["key"], 0) + 1
+                key = f"run-{task['key']}" + (f"-{n}" if n > 1 else "")
+                fut = client.submit(execute_run, task, data, pure=False, key=key)
                 by_future[fut.key] = task
                 return fut
 
@@ -147,8 +169,16 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
                 try:
                     row = fut.result()
                 except Exception as exc:  # noqa: BLE001 - KilledWorker and friends
+                    cause = crash_cause(task.get("breadcrumbs"))
+                    if (cause is None and task.get("breadcrumbs")
+                            and type(exc).__name__ == "KilledWorker"
+                            and tries[task["key"]] <= REQUEUE):
+                        ac.add(submit(task))   # it was only queued on the worker that died
+                        continue
+                    error = f"{cause} [{type(exc).__name__}]" if cause else \
+                        f"{type(exc).__name__}: {exc}"
                     row = {"run": task["index"], "key": task["key"], **task["run"]["params"],
-                           "status": STATUS_CRASHED, "error": f"{type(exc).__name__}: {exc}",
+                           "status": STATUS_CRASHED, "error": error,
                            "notes": "", "worker": "", "wall_time_s": math.nan,
                            **{k: math.nan for k in task["kpis"]}}
                 on_result(row)
@@ -162,6 +192,11 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
                 client.run(close_worker_cache)
             except Exception:  # noqa: BLE001
                 pass
+            if crash_dir is not None:
+                try:    # every record was removed by its run or read by crash_cause
+                    os.rmdir(crash_dir)
+                except OSError:
+                    pass
             if own_client:
                 client.close()
             if own_cluster is not None:

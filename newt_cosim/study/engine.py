@@ -108,7 +108,8 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: 
 
         timing = run_tasks(todo, on_result, scheduler=scheduler, max_workers=max_workers,
                            serial=serial, client=client, progress=progress,
-                           connect_timeout=connect_timeout) if todo else {}
+                           connect_timeout=connect_timeout,
+                           crash_dir=str((out_dir / ".crashes").resolve())) if todo else {}
     rows = []
     for t in tasks:
         r = from_journal(done[t["key"]], t["kpis"])

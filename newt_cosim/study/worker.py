@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import platform
@@ -56,14 +57,112 @@ def _local_system(task, data):
     return path
 
 
+@contextlib.contextmanager
+def crash_record(path):
+    """While a run is in this worker: its breadcrumbs in ``path`` (what it is doing:
+    :mod:`orchestrator.breadcrumbs`) and Python's fault handler writing to ``path.fault``
+    (the fatal signal), so that if an FMU takes the process down the client can name the
+    component, the call, the time and the signal (:func:`crash_cause`). Removed when the run
+    returns. Yields the breadcrumb path for ``simulate`` (None: no record)."""
+    import faulthandler
+
+    from orchestrator.breadcrumbs import Breadcrumbs
+
+    fault = None
+    try:
+        if path is not None:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            crumbs = Breadcrumbs(path)
+            crumbs.mark("preparing the run (the application's expand and pre-step)")
+            crumbs.close()
+            fault = open(path + ".fault", "w")
+    except OSError:     # no record, the run itself is not affected
+        path = None
+    was_enabled = faulthandler.is_enabled()
+    if fault is not None:
+        exit_at_once()
+        faulthandler.enable(file=fault, all_threads=True)
+    try:
+        yield path
+    finally:
+        if fault is not None:
+            faulthandler.disable()
+            if was_enabled:
+                faulthandler.enable()
+            fault.close()
+            for f in (path, path + ".fault"):
+                with contextlib.suppress(OSError):
+                    os.unlink(f)
+
+
+_EXIT_AT_ONCE: list = []
+
+
+def exit_at_once():
+    """Make an exit() in this process end it at once with its status (glibc ``on_exit``
+    with ``_exit`` as the handler, registered last, so it runs first): an FMU that calls
+    exit() in a Dask worker would otherwise run the process's exit handlers from its own
+    thread, which deadlocked the worker (it neither finished the run nor died). Once per
+    process; without glibc nothing changes."""
+    if _EXIT_AT_ONCE:
+        return
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None)
+        libc.on_exit(libc._exit, None)     # _exit(status, arg): the status is its argument
+        _EXIT_AT_ONCE.append(True)
+    except (OSError, AttributeError):
+        _EXIT_AT_ONCE.append(False)
+
+
+#: first line of Python's fault handler report -> signal name
+FATAL_SIGNALS = {"Segmentation fault": "SIGSEGV", "Aborted": "SIGABRT", "Bus error": "SIGBUS",
+                 "Floating-point exception": "SIGFPE", "Floating point exception": "SIGFPE",
+                 "Illegal instruction": "SIGILL"}
+
+
+def crash_cause(path) -> str | None:
+    """What :func:`crash_record` left at ``path`` after the worker process died, as words:
+    "SIGSEGV (Segmentation fault) in fmi2DoStep of component 'F' at t=0.5 (stepping)"; None
+    when the run never started there (no record). Removes the record."""
+    from orchestrator.breadcrumbs import describe, read
+
+    if path is None:
+        return None
+    where = read(path)
+    try:
+        with open(path + ".fault", errors="replace") as fh:
+            first = fh.readline().strip()
+    except OSError:
+        first = ""
+    for f in (path, path + ".fault"):
+        with contextlib.suppress(OSError):
+            os.unlink(f)
+    if where is None:
+        return None
+    text = first.removeprefix("Fatal Python error: ")
+    sig = FATAL_SIGNALS.get(text)
+    how = (f"the worker process died of {sig} ({text})" if sig else
+           f"the worker process died ({text})" if text else
+           "the worker process ended without a fatal signal (exit() or SIGKILL)")
+    return f"{how} {describe(where)}"
+
+
 def execute_run(task: dict, system_data: bytes | None = None) -> dict:
     """Run one co-simulation and its KPIs; never raises (errors go into the row).
 
     ``task``: ``application``, ``system`` (path), ``system_sha256``, ``run`` (parameter_set,
     scenario, pre, pre_options, simulation, fixed, params), ``kpis``, ``key``, ``index``,
-    ``run_dir`` (None unless --keep-runs). ``system_data``: the SSP bytes for workers that do
-    not share the client's file system.
+    ``run_dir`` (None unless --keep-runs), ``breadcrumbs`` (optional: the path of the
+    :func:`crash_record`). ``system_data``: the SSP bytes for workers that do not share the
+    client's file system.
     """
+    with crash_record(task.get("breadcrumbs")) as crumbs:
+        return _execute_run(task, system_data, crumbs)
+
+
+def _execute_run(task, system_data, crumbs):
     import logging
 
     from orchestrator import simulate
@@ -78,7 +177,8 @@ def execute_run(task: dict, system_data: bytes | None = None) -> dict:
         plan = app.expand(task["run"])
         row.update({f"pre.{k}": v for k, v in plan.columns.items()})
         res = simulate(_local_system(task, system_data), progress=False, raise_on_failure=False,
-                       out_dir=task.get("run_dir"), cache=_extraction_cache(), **plan.simulate)
+                       out_dir=task.get("run_dir"), cache=_extraction_cache(),
+                       breadcrumbs=crumbs, **plan.simulate)
         if res.status != "ok":
             f = res.manifest.get("failure") or {}
             row["status"] = STATUS_FAILED

@@ -10,7 +10,8 @@
  *         3 fmi2GetReal once the FMU's time is past fail_time (the first fmi2GetReal after
  *           initialisation when fail_time < start time)
  * A hang sleeps in a loop (no core kept busy); signals do not end it. Before striking, the FMU
- * logs what it is about to do. `delay` sleeps that long (wall clock) in every fmi2DoStep, so
+ * logs what it is about to do, and appends a line to the file $CRASH_FMU_STRIKES if that is
+ * set (tests count the attempts: a crashing run must not be retried). `delay` sleeps that long (wall clock) in every fmi2DoStep, so
  * that a run lasts long enough for its results to be flushed before the fault.
  */
 #define _POSIX_C_SOURCE 199309L
@@ -50,6 +51,14 @@ static volatile int *nowhere;     /* NULL, and the compiler cannot know it */
 static void strike(Instance *c, int where, const char *call) {
     if (c->z[VRI_WHERE] != where || c->z[VRI_MODE] == 0) return;
     logmsg(c, fmi2OK, "%s: mode %d strikes in %s at t=%g", c->name, c->z[VRI_MODE], call, c->time);
+    const char *strikes = getenv("CRASH_FMU_STRIKES");
+    if (strikes) {
+        FILE *f = fopen(strikes, "a");
+        if (f) {
+            fprintf(f, "%s mode %d in %s at t=%g\n", c->name, c->z[VRI_MODE], call, c->time);
+            fclose(f);
+        }
+    }
     switch (c->z[VRI_MODE]) {
     case 1: *nowhere = 1; break;
     case 2: abort();
