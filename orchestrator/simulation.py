@@ -11,7 +11,7 @@ from . import __version__, step_kernel
 from .adaptive import check_settings, component_rates, rollback_support, step_quantum
 from .algorithms import Master
 from .bonds import ssd_bonds
-from .breadcrumbs import Breadcrumbs, describe
+from .breadcrumbs import Breadcrumbs
 from .errors import OrchestratorError, OutputError, SimulationError, SimulationInterrupted
 from .fmu_instance import FMUInstance
 from .graph import algebraic_loops, gauss_seidel_order
@@ -19,7 +19,6 @@ from .initialisation import initialise
 from .multirate import resolve_steps
 from .observers import (
     Recorder,
-    ResultsWriter,
     package_versions,
     write_csv,
     write_manifest,
@@ -29,10 +28,12 @@ from .schema import check_schema
 from .sources import make_sources
 from .ssd import read_ssd
 from .ssp import open_ssp
-from .supervisor import FLUSH_INTERVAL, GRACE, Abandoned, Stop, supervise
+from .supervisor import Abandoned, Flusher, RunState, abandon, supervise
 from .system import load_system, parse_overrides, select_variables
 
 log = logging.getLogger("orchestrator")
+
+CHUNK_S = 0.1   # s of wall time a call of the stepper may last (signals are seen between)
 
 
 @dataclasses.dataclass
@@ -330,13 +331,13 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     step also after a failure or an interrupt, and write them while the run goes on
     (docs/orchestrator.md)."""
     out_dir = settings.out_dir
-    run = _RunState(Breadcrumbs(settings.breadcrumbs))
-    flusher = _Flusher(out_dir, run, manifest)
+    run = RunState(Breadcrumbs(settings.breadcrumbs))
+    flusher = Flusher(out_dir, run, manifest)
     try:
         supervise(lambda: _execute(system, manifest, recorded, sources, settings, run),
                   run.stop, flusher)
     except Abandoned:
-        _abandon(run, settings)
+        abandon(run, settings.start_time)
     rec, adaptive_rec, error, n_done = run.rec, run.adaptive_rec, run.error, run.n_done
     if run.abandoned and rec is not None:
         t, data = rec.data(0, rec.completed())
@@ -393,69 +394,6 @@ def _run(system, pkg, manifest, recorded, sources, settings, wall0):
     return result
 
 
-class _RunState:
-    """What the worker thread of a run has built so far, read by the supervising thread:
-    the FMU instances, the recorder (fixed step) or variable-step master, the outcome."""
-
-    def __init__(self, crumbs):
-        self.crumbs = crumbs
-        self.stop = Stop()
-        self.instances = []
-        self.rec = None            # Recorder, or the AdaptiveMaster (it records itself)
-        self.adaptive_rec = None
-        self.error = None
-        self.n_done = 0
-        self.logs = {}
-        self.abandoned = False
-
-
-class _Flusher:
-    """The supervising thread's view of the run folder: from the moment stepping starts,
-    manifest.json says 'incomplete' and results.csv gets the rows completed so far, every
-    ``FLUSH_INTERVAL`` seconds (:class:`~orchestrator.observers.ResultsWriter`)."""
-
-    def __init__(self, out_dir, run, manifest):
-        self.out_dir, self.run, self.manifest = out_dir, run, manifest
-        self._writer = None
-        self.next = 0.0
-
-    def writer(self):
-        if self._writer is None:
-            self._writer = ResultsWriter(self.out_dir, self.manifest)
-        return self._writer
-
-    def __call__(self, now):
-        rec = self.run.rec
-        if self.out_dir is None or rec is None or (self._writer is not None and now < self.next):
-            return
-        self.next = now + FLUSH_INTERVAL
-        try:
-            w = self.writer()
-            n = rec.completed()
-            if n > w.rows:
-                w.flush(rec.names, rec.data(w.rows, n))
-                w.write_manifest(self.manifest)
-        except (OSError, RuntimeError, ValueError) as exc:
-            # the run goes on; the final write reports a folder that cannot be written
-            log.debug("flushing the results failed: %s", exc)
-
-
-def _abandon(run, settings):
-    """The worker did not stop after a signal: the outcome from what it has completed."""
-    run.abandoned = True
-    info = run.crumbs.where()
-    rec = run.rec
-    rows = rec.completed() if rec is not None else 0
-    t_last = settings.start_time if rec is None or rows == 0 else \
-        float(rec.data(rows - 1, rows)[0][0])
-    run.n_done = max(rows - 1, 0)
-    run.error = SimulationInterrupted(
-        f"interrupted by {run.stop.signal}; the run did not stop within {GRACE:g} s: "
-        f"{describe(info)} had not returned (that FMU was not freed)",
-        component=info.get("component"), time=t_last)
-    run.logs = {inst.name: list(inst.log_lines) for inst in list(run.instances)}
-
-
 def _execute(system, manifest, recorded, sources, settings, run):
     """The run itself, in the worker thread: load, instantiate, initialise, step; every FMU
     freed at the end. The outcome goes into ``run`` (the error, steps done, FMU logs)."""
@@ -501,14 +439,25 @@ def _execute(system, manifest, recorded, sources, settings, run):
         crumbs.mark("stepping", time=t0)
         run_steps = _stepper(master, rec, t0, h, manifest, crumbs)
         run.rec = rec
-        while n_done < n_steps:          # chunks of `every` steps: ticks and signals between
-            n_done = run_steps(n_done, min(n_done + every, n_steps))
-            if n_done % every == 0:
-                if stop.signal:
-                    raise SimulationInterrupted(f"interrupted by {stop.signal}",
-                                                time=t0 + n_done * h)
+        # chunks of at most `every` steps and about CHUNK_S of wall time (a signal is seen
+        # between two), a progress tick every `every` steps
+        chunk, next_tick = min(every, 16), every
+        while n_done < n_steps:
+            n1 = min(n_done + chunk, next_tick, n_steps)
+            wall = _time.perf_counter()
+            n_done = run_steps(n_done, n1)
+            wall = _time.perf_counter() - wall
+            if stop.signal:
+                raise SimulationInterrupted(f"interrupted by {stop.signal}",
+                                            time=t0 + n_done * h)
+            if n_done == next_tick:
                 if tick:
                     tick(n_done)
+                next_tick += every
+            if wall > CHUNK_S:
+                chunk = max(1, int(chunk * CHUNK_S / wall))
+            elif wall < CHUNK_S / 4:
+                chunk = min(every, 2 * chunk)
         if stop.signal:
             raise SimulationInterrupted(f"interrupted by {stop.signal}", time=t0 + n_done * h)
     except _Done:

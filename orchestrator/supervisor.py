@@ -23,11 +23,16 @@ itself is unchanged: ctypes releases the GIL during every FMI call and step-kern
 the supervisor wakes ``POLL`` times a second at most, taking the GIL for microseconds.
 """
 
+import logging
 import signal
 import threading
 import time as _time
 
+from .breadcrumbs import describe
 from .errors import SimulationInterrupted
+from .observers import ResultsWriter
+
+log = logging.getLogger("orchestrator")
 
 POLL = 0.05            # s between two looks at the worker, the signal flag and the clock
 FLUSH_INTERVAL = 0.5   # s of wall time between two flushes of the results
@@ -94,3 +99,66 @@ def supervise(body, stop, on_wait=None, grace=GRACE):
     if "error" in box:
         raise box["error"]
     return box.get("value")
+
+
+class RunState:
+    """What the worker thread of a run has built so far, read by the supervising thread:
+    the FMU instances, the recorder (fixed step) or variable-step master, the outcome."""
+
+    def __init__(self, crumbs):
+        self.crumbs = crumbs
+        self.stop = Stop()
+        self.instances = []
+        self.rec = None            # Recorder, or the AdaptiveMaster (it records itself)
+        self.adaptive_rec = None
+        self.error = None
+        self.n_done = 0
+        self.logs = {}
+        self.abandoned = False
+
+
+class Flusher:
+    """The supervising thread's view of the run folder: from the moment stepping starts,
+    manifest.json says 'incomplete' and results.csv gets the rows completed so far, every
+    ``FLUSH_INTERVAL`` seconds (:class:`~orchestrator.observers.ResultsWriter`)."""
+
+    def __init__(self, out_dir, run, manifest):
+        self.out_dir, self.run, self.manifest = out_dir, run, manifest
+        self._writer = None
+        self.next = 0.0
+
+    def writer(self):
+        if self._writer is None:
+            self._writer = ResultsWriter(self.out_dir, self.manifest)
+        return self._writer
+
+    def __call__(self, now):
+        rec = self.run.rec
+        if self.out_dir is None or rec is None or (self._writer is not None and now < self.next):
+            return
+        self.next = now + FLUSH_INTERVAL
+        try:
+            w = self.writer()
+            n = rec.completed()
+            if n > w.rows:
+                w.flush(rec.names, rec.data(w.rows, n))
+                w.write_manifest(self.manifest)
+        except (OSError, RuntimeError, ValueError) as exc:
+            # the run goes on; the final write reports a folder that cannot be written
+            log.debug("flushing the results failed: %s", exc)
+
+
+def abandon(run, start_time):
+    """The worker did not stop after a signal: the outcome from what it has completed."""
+    run.abandoned = True
+    info = run.crumbs.where()
+    rec = run.rec
+    rows = rec.completed() if rec is not None else 0
+    t_last = start_time if rec is None or rows == 0 else \
+        float(rec.data(rows - 1, rows)[0][0])
+    run.n_done = max(rows - 1, 0)
+    run.error = SimulationInterrupted(
+        f"interrupted by {run.stop.signal}; the run did not stop within {GRACE:g} s: "
+        f"{describe(info)} had not returned (that FMU was not freed)",
+        component=info.get("component"), time=t_last)
+    run.logs = {inst.name: list(inst.log_lines) for inst in list(run.instances)}
