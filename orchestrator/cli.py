@@ -102,6 +102,9 @@ def add_run_arguments(parser, ssp_required=True):
                              "annotation, the FMU's DefaultExperiment tolerance, else 1e-6)")
     add_adaptive_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="run folder to write")
+    parser.add_argument("--breadcrumbs", default=None, metavar="FILE",
+                        help="keep in FILE what the run is doing (phase, component, FMI call, "
+                             "time), left behind if the process dies (orchestrator.breadcrumbs)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, errors only")
     parser.add_argument("--verbose", action="store_true",
                         help="also print the FMUs' log messages (always in manifest.json)")
@@ -176,6 +179,7 @@ def run_from_args(args, default_ssp=None):
                        isolate=getattr(args, "isolate", None) or None,
                        call_timeout=getattr(args, "call_timeout", None),
                        integrator_tolerance=getattr(args, "integrator_tolerance", None),
+                       breadcrumbs=getattr(args, "breadcrumbs", None),
                        **adaptive_kwargs(args))
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - one line, not a trace
         return report(exc)
