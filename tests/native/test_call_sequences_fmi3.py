@@ -314,7 +314,7 @@ def _cases():
     return build_native.models()
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("name", _cases())
 def test_random_fmi3_call_sequences(name, native_fmi3_fmus, workers, tmp_path_factory):
     if name not in native_fmi3_fmus:

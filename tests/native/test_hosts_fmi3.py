@@ -79,7 +79,7 @@ def test_all_fmi3_twins_in_one_c_process(c_host3, host3_fmus, host3_results):
     assert parse_outputs(proc.stdout) == host3_results[names[0]]
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_200_consecutive_fmi3_processes_per_fmu_without_a_crash(c_host3, host3_fmus,
                                                                  host3_results):
     crashes = {}
@@ -95,7 +95,7 @@ def test_200_consecutive_fmi3_processes_per_fmu_without_a_crash(c_host3, host3_f
     print(f"FMI 3.0 C host, {PROCESSES} processes per FMU, failures:", crashes)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_valgrind_fmi3_no_leak_no_invalid_access(c_host3, host3_fmus, host3_results):
     if not shutil.which("valgrind"):
         pytest.skip("valgrind not installed (apt-get install valgrind)")
@@ -123,7 +123,7 @@ def wine_host3(tmp_path_factory):
     return wine, exe, env
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_fmi3_win64_dlls_step_in_the_c_host_under_wine(wine_host3, host3_fmus, host3_results):
     """binaries/x86_64-windows of every FMI 3.0 twin in the mingw-w64 FMI 3.0 host under wine:
     exit 0, outputs within 1e-12 (relative to max(1, |value|)) of the linux build."""

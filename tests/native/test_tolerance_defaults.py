@@ -77,7 +77,7 @@ def test_1e3_within_1_percent_with_4x_fewer_steps_than_fixed_for_the_same_error(
     assert e_a < e1          # and more accurate than the fixed 1 ms run itself
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_1e5_completes_more_accurate_than_1e4(ssp, ref, runs):
     res, n = _adaptive(ssp, 1e-5)
     assert _error(res, ref) < runs[1e-4][0] and n > runs[1e-4][1]
