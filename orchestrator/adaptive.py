@@ -37,11 +37,12 @@ SAFETY, SHRINK, GROW = 0.9, 0.2, 2.0
 #: default) has an O(H) defect that buys accuracy only linearly with steps, and order 2 echoes
 #: a jump for one more step at no gain in accuracy.
 DEFAULT_EXTRAPOLATION = 1
-#: Decades between the largest and the smallest default step: essentially zero, as an ODE
-#: solver's, so that a steep but continuous input (a road edge, a torque ramp) is resolved at
-#: any tolerance instead of ending the run; a jump, which no step resolves, is taken at this
-#: floor (its defect then acts for a negligible time) and marked in the step history.
-MIN_STEP_DECADES = 9
+#: Decades between the largest and the smallest default step: below ``max_step / 1e4`` the
+#: master's own cost dominates. The default floor is soft: a step over the tolerance there (a
+#: jump, or a steep edge no affordable step resolves) is taken and marked in the step history
+#: (``over tolerance at min step``) instead of ending the run, so ``--tolerance X`` alone always
+#: completes; an explicit ``min_step`` is a hard floor (a long run of such steps ends the run).
+MIN_STEP_DECADES = 4
 #: SSD annotation giving a system's default error-control settings, in ``ssd:DefaultExperiment``
 #: (``<ErrorControl maxStep="0.01"/>``): the system's author knows how short an event can be
 #: that no communication point may skip (a co-simulation master sees inputs only there).
@@ -63,6 +64,7 @@ class AdaptiveSettings:
     acceleration: str = "anderson"
     power_bonds: tuple = ()
     trace: bool = False              # keep the held inputs and defects of every step
+    hard_floor: bool = True          # min_step given: over tolerance there ends the run
 
 
 def _positive(name, value, allow_none=True):
@@ -106,9 +108,9 @@ def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explic
 
     Defaults: ``max_step`` = ``default_max_step`` (the SSD's errorControl annotation), else
     ``(stop - start) / 100`` (a plot of at least 100 points, and no input event shorter than a
-    few percent of the run skipped unseen); ``min_step = max_step / 10**MIN_STEP_DECADES``
-    (essentially zero: see :data:`MIN_STEP_DECADES`); first step ``step`` if given, else
-    ``min(max_step, 100 * min_step)`` with a given ``min_step``, else ``max_step / 100``.
+    few percent of the run skipped unseen); ``min_step = max_step / 10**MIN_STEP_DECADES``, a
+    soft floor (see :data:`MIN_STEP_DECADES`); first step ``step`` if given, else
+    ``min(max_step, 100 * min_step)``.
     """
     if coupling not in COUPLINGS:
         raise SimulationError(f"unknown coupling {coupling!r} (use {', '.join(COUPLINGS)})")
@@ -137,7 +139,6 @@ def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explic
         hmax = _positive("default max step", default_max_step) or span / 100
         if hmin is not None:
             hmax = max(hmax, hmin)
-    first = min(hmax, 100 * hmin) if hmin is not None else hmax / 100
     if hmin is None:
         hmin = hmax / 10 ** MIN_STEP_DECADES
     if hmin > hmax:
@@ -145,10 +146,18 @@ def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explic
     if hmin > span:
         raise SimulationError(f"min step {hmin:g} s is longer than the run ({span:g} s)")
     if h0 is None:
-        h0 = first
+        h0 = min(hmax, 100 * hmin)
     h0 = min(max(h0, hmin), hmax)
     return AdaptiveSettings(tol, hmin, hmax, h0, coupling, ctol, max_iterations,
-                            acceleration, tuple(power_bonds))
+                            acceleration, tuple(power_bonds), hard_floor=min_step is not None)
+
+
+def over_limit(settings, k, n_components):
+    """Steps in a row over the tolerance at the minimum step after which the run fails: a jump
+    in a source echoes for ``k`` steps plus one per component it crosses by direct
+    feedthrough, so only a longer run means the tolerance cannot be met; never with the soft
+    default floor (:data:`MIN_STEP_DECADES`). One rule for the Python loop and the C kernel."""
+    return k + 1 + n_components if settings.hard_floor else 2 ** 62
 
 
 def rollback_support(system):

@@ -22,7 +22,7 @@ import numpy as np
 from fmpy.fmi2 import fmi2FMUstate
 
 from . import step_kernel
-from .adaptive import GROW, SAFETY, SHRINK
+from .adaptive import GROW, SAFETY, SHRINK, over_limit
 from .errors import OrchestratorError, SimulationError
 
 ABI = 1
@@ -173,7 +173,7 @@ class KernelRun:
                                          "limiting_steps", "rejections")),
             self.th.ctypes.data, 0, ctypes.addressof(self.states),
             a.tolerance, a.min_step, a.max_step, 0.0, m.EPS, SAFETY, SHRINK, GROW,
-            m.LADDER, m.k + 1 + n, 0, 0.0, a.initial_step, 0.0, 0, 0, 0, m.n_done,
+            m.LADDER, over_limit(a, m.k, n), 0, 0.0, a.initial_step, 0.0, 0, 0, 0, m.n_done,
             self.rec_t.ctypes.data, self.rec_y.ctypes.data, self.rec_z.ctypes.data,
             self.nz, REC_CAP, 0, *(self.att[k].ctypes.data for k in (
                 "t", "H", "E", "acc", "lim", "note")), ATT_CAP, 0,

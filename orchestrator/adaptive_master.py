@@ -11,7 +11,16 @@ import math
 import numpy as np
 from fmpy.fmi2 import fmi2Real
 
-from .adaptive import GROW, SAFETY, SHRINK, StepHistory, _Discarded, _floor, mean_weights
+from .adaptive import (
+    GROW,
+    SAFETY,
+    SHRINK,
+    StepHistory,
+    _Discarded,
+    _floor,
+    mean_weights,
+    over_limit,
+)
 from .algorithms import read_variables
 from .anderson import FixedPoint
 from .bonds import PowerBonds, resolve_bonds
@@ -438,7 +447,7 @@ class AdaptiveMaster:
                     # a jump in a source cannot be resolved by any step (the defect is half
                     # the jump); it echoes for k steps and one per component it passes
                     # through by direct feedthrough: only a longer run of them is a failure
-                    if over_run > self.k + 1 + len(self.slots):
+                    if over_run > over_limit(a, self.k, len(self.slots)):
                         self.history.add(t, H, E, False, self.labels[i], its, note)
                         raise SimulationError(
                             f"tolerance {a.tolerance:g} cannot be met at the minimum step "

@@ -118,7 +118,8 @@ def add_adaptive_arguments(parser):
                    help="variable macro step: relative tolerance of the estimated coupling "
                         "error of every connected input (--step is then the first step)")
     g.add_argument("--min-step", type=float, default=None, metavar="S",
-                   help="smallest macro step (default: max step / 1e9, essentially zero)")
+                   help="smallest macro step, a hard floor (default: max step / 1e4, a soft "
+                        "one: steps over the tolerance there are taken and marked)")
     g.add_argument("--max-step", type=float, default=None, metavar="S",
                    help="largest macro step (default: the SSD's errorControl annotation, "
                         "else run length / 100)")

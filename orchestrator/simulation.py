@@ -187,7 +187,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         rejected and redone with rollback when every FMU can get and set its state
         (:mod:`orchestrator.adaptive`; the history is ``result.steps`` and ``steps.csv``).
         ``max_step`` defaults to the SSD's errorControl annotation, else a hundredth of the
-        run; ``min_step`` to essentially zero (:func:`orchestrator.adaptive.check_settings`).
+        run; ``min_step`` to a soft floor four decades below (:func:`orchestrator.adaptive.
+        check_settings`).
     coupling : {'explicit', 'iterative'}
         'iterative': every macro step repeated from saved FMU states until the inputs converge
         to ``coupling_tolerance`` (at most ``max_iterations``; ``acceleration`` 'anderson' =

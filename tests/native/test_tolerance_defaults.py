@@ -1,8 +1,8 @@
 """``--tolerance X`` alone on the default scenario: the error-controlled master's defaults
-(orchestrator.adaptive: the SSD's errorControl max step, a minimum step of essentially zero,
-extrapolation order 1) complete at every tolerance, the error falls as the tolerance falls,
-and 1e-3 is within 1 % of the peak with at least 4x fewer steps than a fixed step needs for
-the same error. Measured on the native set (the same FMU interfaces as the PythonFMU set, and
+(orchestrator.adaptive: the SSD's errorControl max step, a soft minimum step four decades
+below it, extrapolation order 1) complete at every tolerance, the error falls as the
+tolerance falls, and 1e-3 is within 1 % of the peak with at least 4x fewer steps than a
+fixed step needs for the same error. Measured on the native set (the same FMU interfaces as the PythonFMU set, and
 fast) against the monolithic reference ODE, never against numbers of our own runs."""
 
 import numpy as np
@@ -41,8 +41,9 @@ def _adaptive(ssp, tol):
     res = simulate(ssp, tolerance=tol, record=["QuarterCar.y_v"], progress=False)
     assert res.status == "ok" and res.time[-1] == pytest.approx(STOP)
     a = res.manifest["adaptive"]
-    # the defaults it ran with: the SSD's max step, a floor of essentially zero, order 1
-    assert a["max_step"] == ADAPTIVE_MAX_STEP and a["min_step"] <= ADAPTIVE_MAX_STEP * 1e-8
+    # the defaults it ran with: the SSD's max step, the soft floor, order 1
+    assert a["max_step"] == ADAPTIVE_MAX_STEP
+    assert a["min_step"] == pytest.approx(ADAPTIVE_MAX_STEP / 1e4)
     assert res.manifest["settings"]["extrapolation"] == 1
     return res, len(res.steps["accepted"])
 

@@ -186,16 +186,20 @@ def test_power_bond_from_ssd_annotation(mass_fmus, tmp_path):
 
 
 def test_defaults_argued():
+    from orchestrator.adaptive import over_limit
+
     a = check_settings(1e-3, None, None, None, 0.0, 30.0)
-    # a hundredth of the run, a floor of essentially zero (nine decades), first step max/100
-    assert a.max_step == pytest.approx(0.3) and a.min_step == pytest.approx(3e-10)
-    assert a.initial_step == pytest.approx(3e-3)
+    # a hundredth of the run, a soft floor four decades below, first step max/100
+    assert a.max_step == pytest.approx(0.3) and a.min_step == pytest.approx(3e-5)
+    assert a.initial_step == pytest.approx(3e-3) and not a.hard_floor
+    assert over_limit(a, 1, 5) > 10 ** 18            # never fails at the default floor
     # the system's own max step (the SSD's errorControl annotation) replaces the hundredth
     a = check_settings(1e-3, None, None, None, 0.0, 30.0, default_max_step=0.01)
-    assert a.max_step == 0.01 and a.min_step == pytest.approx(1e-11)
-    # an explicit min step keeps the old first step rule and is a hard floor
+    assert a.max_step == 0.01 and a.min_step == pytest.approx(1e-6)
+    # an explicit min step is a hard floor: a jump's echo (k + 1 + components) and no more
     a = check_settings(1e-3, 1e-4, None, None, 0.0, 30.0)
-    assert a.min_step == 1e-4 and a.initial_step == pytest.approx(1e-2)
+    assert a.min_step == 1e-4 and a.initial_step == pytest.approx(1e-2) and a.hard_floor
+    assert over_limit(a, 1, 5) == 7
 
 
 def test_error_control_annotation(tmp_path):
