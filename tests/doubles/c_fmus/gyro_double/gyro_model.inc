@@ -3,7 +3,10 @@
  * gyro_double.c), RK4 over one fixed step, the outputs and the start values.
  * Include after the layer's ``Instance`` type, which has ``double r[]`` indexed by the value
  * references of gyro_vrs.inc and ``double x[4]``, and the lvalue macros GYRO_ENABLE(c) and
- * GYRO_MODE(c) (the Boolean input and the Integer output, stored as the layer stores them). */
+ * GYRO_MODE(c) (the Boolean input and the Integer output, stored as the layer stores them).
+ * The Model Exchange build (me/gyro.c) defines GYRO_EQUATIONS_ONLY: it takes rhs() and
+ * calc_outputs() only; its importer integrates the states and its start values are declared in
+ * me/models.py. */
 
 /* ---------------------------------------------------------------- model */
 static void rhs(const Instance *c, const double *x, double *dx) {
@@ -39,6 +42,7 @@ static void calc_outputs(Instance *c) {
     GYRO_MODE(c) = GYRO_ENABLE(c) ? 1 : 0;
 }
 
+#ifndef GYRO_EQUATIONS_ONLY
 static void rk4(Instance *c, double h) {
     double k1[4], k2[4], k3[4], k4[4], y[4];
     int j;
@@ -62,3 +66,4 @@ static void gyro_defaults(Instance *c) {
     GYRO_ENABLE(c) = 1;
     memset(c->x, 0, sizeof c->x);
 }
+#endif

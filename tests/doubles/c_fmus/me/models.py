@@ -15,7 +15,10 @@ import dataclasses
 from xml.sax.saxutils import quoteattr
 
 UNITS = {"m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "s": {"s": 1},
-         "1/s": {"s": -1}, "1": {}}
+         "1/s": {"s": -1}, "1": {}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
+         "rad/s2": {"rad": 1, "s": -2}, "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2},
+         "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
+         "N.m.s": {"kg": 1, "m": 2, "s": -1}}
 
 
 @dataclasses.dataclass
@@ -29,6 +32,7 @@ class Var:
     variability: str | None = None   # default: continuous (Real), discrete (others)
     derivative: str | None = None    # this variable is der(<state>)
     depends: tuple | None = None     # outputs: the inputs it depends on directly
+    initial: str | None = None       # default: exact with a start value, else calculated
 
     @property
     def var_variability(self):
@@ -48,6 +52,57 @@ class Model:
     indicators: tuple = ()       # variables whose sign changes are the state events
     stop_time: float = 3.0
     source: str = ""             # <source>.c holds the equations
+
+
+def _gyro():
+    """The GyroStabilizer double's variables (names, units and start values of
+    ../gyro_double/modelDescription.xml) with its four states and their derivatives."""
+    def state(name, unit, der_unit, description):
+        # approx: the model sets the state at the end of initialisation (phi0, rest)
+        return [Var(name, "output", "Real", 0.0, unit, description, initial="approx"),
+                Var(f"der({name})", "local", "Real", None, der_unit, f"derivative of {name}",
+                    derivative=name)]
+
+    def par(name, start, unit, description, variability=None):
+        return Var(name, "parameter", "Real", start, unit, description, variability=variability)
+
+    def out(name, unit, description):
+        return Var(name, "output", "Real", None, unit, description)
+
+    inputs = [Var("v", "input", "Real", 0.0, "m/s", "vehicle forward speed"),
+              Var("a", "input", "Real", 0.0, "m/s2", "longitudinal acceleration"),
+              Var("y_v", "input", "Real", 0.0, "m", "front sprung displacement, up"),
+              Var("z_v", "input", "Real", 0.0, "m/s", "front sprung velocity, up"),
+              Var("M_dist", "input", "Real", 0.0, "N.m", "disturbance roll moment about +x"),
+              Var("F_lat", "input", "Real", 0.0, "N",
+                  "lateral disturbance force at CoG height, +y"),
+              Var("enable", "input", "Boolean", True, None, "balancing controller on")]
+    states = (state("phi", "rad", "rad/s", "roll angle, + = leaning right")
+              + state("phi_dot", "rad/s", "rad/s2", "roll rate")
+              + state("delta", "rad", "rad/s", "gimbal angle")
+              + state("delta_dot", "rad/s", "rad/s2", "gimbal rate"))
+    outputs = [out("M_roll", "N.m", "precession moment on the body about +x"),
+               out("T_gimbal", "N.m", "gimbal motor torque"),
+               out("M_pitch", "N.m", "gyro reaction on the body about +y"),
+               out("M_yaw", "N.m", "gyro reaction on the body about +z"),
+               out("dN_f_gyro", "N", "front load change M_pitch/b"),
+               Var("mode", "output", "Integer", None, None, "0 = disabled, 1 = balancing",
+                   depends=("enable",))]
+    params = [par("m", 316.5, "kg", "vehicle mass"),
+              par("g", 9.81, "m/s2", "gravitational acceleration"),
+              par("h_g", 0.56, "m", "CoG height at the static ride height"),
+              par("b", 2.5, "m", "wheelbase"),
+              par("x_g", 1.409, "m", "CoG distance behind the front axle"),
+              par("I_x", 163.34565, "kg.m2", "roll inertia about the ground contact line"),
+              par("H", 188.49556, "N.m.s", "flywheel angular momentum"),
+              par("I_g", 0.25, "kg.m2",
+                  "inertia of flywheel + gimbal frame about the gimbal axis"),
+              par("omega_srv", 50.0, "rad/s", "gimbal rate servo bandwidth"),
+              par("K_p", 4809.6226, "N.m", "roll angle gain", "tunable"),
+              par("K_d", 1119.1734, "N.m.s", "roll rate gain", "tunable"),
+              par("K_c", 0.75156547, "1/s", "gimbal centring gain", "tunable"),
+              par("phi0", 0.0, "rad", "initial roll angle")]
+    return inputs + states + outputs + params
 
 
 MODELS = {m.name: m for m in [
@@ -101,6 +156,10 @@ MODELS = {m.name: m for m in [
            Var("positive", "output", "Boolean", False, None,
                "u > 0, updated only at events (u crossing zero)", depends=("u",))],
           indicators=("u",), stop_time=1.0, source="feedthrough"),
+    Model("MEGyroStabilizer", "{6b1f0a52-3c11-4f0e-9d2e-1b9a6c0e7a05}",
+          "the GyroStabilizer double's roll/CMG equations (../gyro_double/gyro_model.inc) as a "
+          "Model Exchange model: the importer integrates phi, phi_dot, delta, delta_dot",
+          _gyro(), stop_time=10.0, source="gyro"),
 ]}
 
 
@@ -115,6 +174,8 @@ def _c_name(name):
 def _initial(v):
     if v.causality in ("parameter",) or v.causality == "input":
         return None
+    if v.initial:
+        return v.initial
     if v.derivative or v.start is None:
         return "calculated"
     return "exact"
@@ -171,7 +232,7 @@ def model_description(model: Model, fmi: str) -> str:
             rows.append(f"<ScalarVariable {attrs}><{v.type}{extra}/></ScalarVariable>")
     outputs = [v for v in model.variables if v.causality == "output"]
     ders = [v for v in model.variables if v.derivative]
-    init = [v for v in outputs if _initial(v) == "calculated"] + ders
+    init = [v for v in outputs if _initial(v) in ("approx", "calculated")] + ders
 
     state_names = {v.derivative for v in ders}
 
