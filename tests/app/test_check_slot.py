@@ -22,6 +22,7 @@ from c_fmus.conftest_helpers import (
     cs_fmus,  # noqa: F401 (fixture)
     gyro_native,  # noqa: F401 (fixture)
     gyro_stand_in,  # noqa: F401 (fixture)
+    me_gyro,  # noqa: F401 (fixture)
 )
 from fmu_helpers import lying_size
 from newt_cosim.slots import check as check_slot
@@ -155,6 +156,21 @@ def test_me_only_is_checked_as_a_model_exchange_component(c_fmus, slot):
     assert not [f for f in report.mismatches if f.topic == "fmi"], report.mismatches
     assert not report.compatible
     assert any(f.topic == "variable" for f in report.mismatches)
+
+
+@pytest.mark.parametrize("shape, kind", [("fmi2-cs", "fmi2-cs"), ("fmi3-cs", "fmi3-cs"),
+                                         ("2.0", "fmi2-me"), ("3.0", "fmi3-me")])
+def test_gyro_double_passes_in_each_shape(c_fmus, cs_fmus, me_gyro, slot, shape, kind, capsys):
+    """The same gyro model as FMI 2.0 CS, FMI 3.0 CS, FMI 2.0 ME and FMI 3.0 ME FMU: every one
+    fits the slot, with no mismatch, and is checked as the component kind the master runs."""
+    fmu = {"fmi2-cs": c_fmus["gyro_double"], "fmi3-cs": cs_fmus["gyro_double3"]}.get(
+        shape) or me_gyro[shape]
+    report = check_slot.check_candidate(fmu, slot)
+    assert report.compatible and not report.mismatches, report.format()
+    assert not any(f.topic == "variable" for f in report.findings)   # every connector present
+    assert any(f"component kind {kind}" in f.message for f in report.notes), report.format()
+    assert _cli(fmu, "--slot", "gyro") == 0
+    assert "RESULT: COMPATIBLE" in capsys.readouterr().out
 
 
 # ------------------------------------------------------------------------------- md variants

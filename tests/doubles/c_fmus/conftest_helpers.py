@@ -60,3 +60,12 @@ def cs_fmus(tmp_path_factory) -> dict:
     """Build the FMI 3.0 CS doubles and fmi2_terminate; return {folder name: .fmu path}."""
     out = tmp_path_factory.mktemp("cs_fmus")
     return {name: build_c_fmu(C_FMU_DIR / name, out) for name in CS_DOUBLES}
+
+
+@pytest.fixture(scope="session")
+def me_gyro(tmp_path_factory) -> dict:
+    """The GyroStabilizer double's model as Model Exchange FMUs (me/gyro.c, the equations of
+    gyro_double/gyro_model.inc): ``{"2.0": .fmu path, "3.0": .fmu path}``."""
+    from .me.build import FMIS, build_me_fmu
+    out = tmp_path_factory.mktemp("me_gyro")
+    return {fmi: build_me_fmu("MEGyroStabilizer", fmi, out) for fmi in FMIS}
