@@ -14,6 +14,19 @@ Tolerances (stated, with their reason):
 * gyro at 5 ms vs 1 ms, at its 5 ms points: 1e-3 of the peak roll with held inputs (k = 0),
   1e-5 with k = 1; between its points the 5 ms run holds its output, so the difference is bounded
   by max|phi_dot| * 4 ms (hold) plus that point tolerance;
+* the gyro as a Model Exchange FMU (the double's equations, integrated by the master's CVode at
+  rtol 1e-8) stepped at the double's 5 ms vs the FMI 2.0 CS double: the same inputs held over the
+  same steps, so only the integration inside a step differs: RK4 at 5 ms against CVode. RK4's
+  local error is ~(h lam)^5 / 120 of the fastest mode (the 50 /s gimbal servo: h lam = 0.25,
+  8e-6 a step), a mode that decays by exp(-h lam) = 0.78 a step, so its error stays below
+  8e-6 / 0.22 < 4e-5 of that mode's amplitude: 1e-4 of each signal's range;
+* the ME gyro at the system's step h = 1 ms vs the CS double at its 5 ms: the co-simulation error
+  of the gyro's held inputs, first order in its step H. Estimated from the runs at h/2: the
+  gyro's part of the change (ME: (h - h/2), the Newt outputs' own change being that of the CS
+  runs, which hold 5 ms in both) times (5 ms - 1 ms) / (h - h/2) = 8 predicts the difference;
+  bound: twice that (the O(H^2) rest: H * 50 /s = 0.25 < 1) plus the 1e-4 of the scheme above;
+  compared at the double's 5 ms points (it holds its outputs between them);
+* ME gyro FMI 3.0 vs FMI 2.0: the same model code on both layers, the same master calls: equal;
 * RoadProfile and TorqueProfile at 10 ms on the flat road before the pothole (0-14 s): the held
   torque lags by less than 10 ms, so |dv| <= 10 ms * (range of a); suspension outputs within 5 %
   of their range (the torque table has steps, i.e. the torque FMU is not smooth at its knots).
@@ -28,6 +41,7 @@ from c_fmus.conftest_helpers import (
     c_fmus,  # noqa: F401 (fixture)
     cs_fmus,  # noqa: F401 (fixture)
     gyro_native,  # noqa: F401 (fixture)
+    me_gyro,  # noqa: F401 (fixture)
 )
 from newt_cosim.ssp import generate as ssp_gen
 from newt_cosim.ssp import pack as ssp_pack
@@ -82,13 +96,20 @@ def double3_variant(variant, cs_fmus, tmp_path_factory):
                       tmp_path_factory.mktemp("gyro_double3") / "NewtWithGyroDouble3.ssp")
 
 
+@pytest.fixture(scope="module")
+def me_variants(variant, me_gyro, tmp_path_factory):
+    """... with the same model as a Model Exchange FMU: ``{"2.0": ssp, "3.0": ssp}``."""
+    return {fmi: _with_gyro(variant, fmu, tmp_path_factory.mktemp(f"gyro_me{fmi[0]}")
+                            / f"NewtWithGyroME{fmi[0]}.ssp") for fmi, fmu in me_gyro.items()}
+
+
 _RUNS = {}
 
 
-def run(ssp, stop, **kw):
-    key = (str(ssp), stop, tuple(sorted((k, str(v)) for k, v in kw.items())))
+def run(ssp, stop, step=1e-3, **kw):
+    key = (str(ssp), stop, step, tuple(sorted((k, str(v)) for k, v in kw.items())))
     if key not in _RUNS:
-        _RUNS[key] = simulate(ssp, stop_time=stop, step=1e-3, progress=False, **kw)
+        _RUNS[key] = simulate(ssp, stop_time=stop, step=step, progress=False, **kw)
     return _RUNS[key]
 
 
@@ -201,6 +222,73 @@ def test_fmi3_cs_gyro_runs_in_the_slot_as_its_fmi2_twin(double_variant, double3_
     assert d2.names == d3.names
     np.testing.assert_array_equal(d3.data, d2.data)
     assert np.abs(d3["GyroStabilizer.phi"]).max() > math.radians(0.5)   # the pulse tilts it
+
+
+GYRO_OUTPUTS = ("phi", "phi_dot", "delta", "delta_dot", "M_roll", "T_gimbal", "M_pitch", "M_yaw",
+                "dN_f_gyro")
+ME_KW = dict(inputs={"GyroStabilizer.M_dist": pulse}, integrator_tolerance=1e-8)
+
+
+def _at_5ms(r, name, step):
+    """``name`` at the double's 5 ms communication points of a run at ``step``."""
+    return np.asarray(r[f"GyroStabilizer.{name}"], dtype=float)[::int(round(0.005 / step))]
+
+
+@pytest.mark.parametrize("fmi", ["2.0", "3.0"])
+def test_me_gyro_on_the_double_s_grid_gives_the_cs_double(double_variant, me_variants, fmi):
+    """Stepped at 5 ms like the CS double, the ME gyro sees the same held inputs: only RK4 at
+    5 ms against CVode inside the steps differs."""
+    d = run(double_variant, 6.0, inputs=ME_KW["inputs"])
+    m = run(me_variants[fmi], 6.0, component_steps={"GyroStabilizer": 0.005}, **ME_KW)
+    assert m.status == "ok"
+    assert m.manifest["model_exchange"]["GyroStabilizer"]["kind"] == f"fmi{fmi[0]}-me"
+    assert m.manifest["settings"]["communication_steps"]["GyroStabilizer"]["multiple"] == 5
+    np.testing.assert_array_equal(np.asarray(m.time), np.asarray(d.time))
+    worst = (0.0, "")
+    for name in GYRO_OUTPUTS:
+        x, y = np.asarray(d[f"GyroStabilizer.{name}"]), np.asarray(m[f"GyroStabilizer.{name}"])
+        rel = float(np.abs(x - y).max() / np.ptp(x))
+        worst = max(worst, (rel, name))
+        assert rel < 1e-4, f"{name}: ME (FMI {fmi}) at 5 ms differs by {rel:.3g} of its range"
+    np.testing.assert_array_equal(m["GyroStabilizer.mode"], d["GyroStabilizer.mode"])
+    assert np.abs(d["GyroStabilizer.phi"]).max() > math.radians(0.5)   # the pulse tilts it
+    print(f"\nME gyro (FMI {fmi}) at 5 ms vs FMI 2.0 CS double: worst {worst[0]:.2e} of range "
+          f"({worst[1]})")
+
+
+def test_gyro_in_each_shape_agrees_within_the_cosimulation_error(double_variant,
+                                                                  double3_variant, me_variants):
+    """NewtWithGyro with the gyro as FMI 2.0 CS, FMI 3.0 CS, FMI 2.0 ME, FMI 3.0 ME at the
+    system's 1 ms: each agrees with the FMI 2.0 CS run within the co-simulation error estimated
+    from the runs at half the step (module docstring)."""
+    h = 1e-3
+    shapes = {"fmi2-cs": double_variant, "fmi3-cs": double3_variant,
+              "fmi2-me": me_variants["2.0"], "fmi3-me": me_variants["3.0"]}
+    runs = {s: run(ssp, 6.0, **ME_KW) for s, ssp in shapes.items()}
+    half = {s: run(shapes[s], 6.0, step=h / 2, **ME_KW) for s in ("fmi2-cs", "fmi2-me")}
+    ref = runs["fmi2-cs"]
+    for s, r in runs.items():
+        assert r.status == "ok", s
+        np.testing.assert_array_equal(np.asarray(r.time), np.asarray(ref.time))
+        np.testing.assert_array_equal(r["GyroStabilizer.mode"], ref["GyroStabilizer.mode"])
+    np.testing.assert_array_equal(runs["fmi3-me"].data, runs["fmi2-me"].data)
+    report = []
+    for name in GYRO_OUTPUTS:
+        cs, me = _at_5ms(ref, name, h), _at_5ms(runs["fmi2-me"], name, h)
+        cs_h, me_h = _at_5ms(half["fmi2-cs"], name, h / 2), _at_5ms(half["fmi2-me"], name, h / 2)
+        span = float(np.ptp(cs))
+        gyro_part = (me - me_h) - (cs - cs_h)         # the ME gyro's hold, h -> h/2
+        estimate = float(np.abs(gyro_part).max()) * (0.005 - h) / (h - h / 2)
+        bound = 2.0 * estimate + 1e-4 * span
+        for s in shapes:
+            diff = float(np.abs(_at_5ms(runs[s], name, h) - cs).max())
+            assert diff <= bound, (f"{name}: gyro as {s} differs from the FMI 2.0 CS run by "
+                                   f"{diff / span:.3g} of its range, bound {bound / span:.3g}")
+            report.append(f"{name:10s} {s}: {diff / span:.2e} of range (bound "
+                          f"{bound / span:.2e}, estimate {estimate / span:.2e})")
+        # the estimate is of the size of the difference it explains (not vacuous)
+        assert float(np.abs(me - cs).max()) > 0.25 * estimate, name
+    print("\nNewtWithGyro, gyro shapes vs FMI 2.0 CS at the 5 ms points:\n" + "\n".join(report))
 
 
 def test_cli_runs_the_foreign_double_variant(double_variant, tmp_path):
