@@ -55,7 +55,8 @@ def params(values):
 @pytest.mark.parametrize("model", list(MODELS))
 def test_each_double_agrees_with_fmpy_cvode(tmp_path, me_fmus, model, fmi):
     fmu = me_fmus[(model, fmi)]
-    start = {"u": 1.5, "n_in": 3, "b_in": True} if model == "MEFeedthrough" else {}
+    start = {"MEFeedthrough": {"u": 1.5, "n_in": 3, "b_in": True},
+             "MEGyroStabilizer": {"phi0": 0.02}}.get(model, {})      # the gyro: let it roll
     stop = MODELS[model].stop_time
     ref = simulate_fmu(str(fmu), stop_time=stop, relative_tolerance=1e-10, output_interval=0.01,
                        record_events=False, start_values=start)
