@@ -2,8 +2,9 @@
 (orchestrator.adaptive: the SSD's errorControl max step, a soft minimum step four decades
 below it, extrapolation order 1) complete at every tolerance, the error falls as the
 tolerance falls, and 1e-3 is within 1 % of the peak with at least 4x fewer steps than a
-fixed step needs for the same error. Measured on the native set (the same FMU interfaces as the PythonFMU set, and
-fast) against the monolithic reference ODE, never against numbers of our own runs."""
+fixed step needs for the same error. Measured on the native set (the same FMU interfaces as
+the PythonFMU set, and fast) against the monolithic reference ODE, never against numbers of
+our own runs."""
 
 import numpy as np
 import pytest
