@@ -152,12 +152,16 @@ def check_settings(tolerance, min_step, max_step, step, t0, t1, coupling="explic
                             acceleration, tuple(power_bonds), hard_floor=min_step is not None)
 
 
-def over_limit(settings, k, n_components):
+def over_limit(settings, k, n_components, quantum=None):
     """Steps in a row over the tolerance at the minimum step after which the run fails: a jump
     in a source echoes for ``k`` steps plus one per component it crosses by direct
-    feedthrough, so only a longer run means the tolerance cannot be met; never with the soft
-    default floor (:data:`MIN_STEP_DECADES`). One rule for the Python loop and the C kernel."""
-    return k + 1 + n_components if settings.hard_floor else 2 ** 62
+    feedthrough, so only a longer run means the tolerance cannot be met. Never with the soft
+    default floor (:data:`MIN_STEP_DECADES`); always when the floor is an explicit min step or
+    the common communication step ``quantum`` of components with their own rate (a step the
+    FMUs impose, which the user must hear of). One rule for the Python loop and the C kernel."""
+    if settings.hard_floor or quantum is not None:
+        return k + 1 + n_components
+    return 2 ** 62
 
 
 def rollback_support(system):

@@ -447,7 +447,7 @@ class AdaptiveMaster:
                     # a jump in a source cannot be resolved by any step (the defect is half
                     # the jump); it echoes for k steps and one per component it passes
                     # through by direct feedthrough: only a longer run of them is a failure
-                    if over_run > over_limit(a, self.k, len(self.slots)):
+                    if over_run > over_limit(a, self.k, len(self.slots), q):
                         self.history.add(t, H, E, False, self.labels[i], its, note)
                         raise SimulationError(
                             f"tolerance {a.tolerance:g} cannot be met at the minimum step "

@@ -338,7 +338,19 @@ def _embedded_python(md):
     if not (sysconfig.get_config_var("Py_ENABLE_SHARED") and lib.is_file()):
         raise FMUError(f"a PythonFMU FMU ({md.modelName}) can be isolated only with a Python "
                        "built as a shared library (Py_ENABLE_SHARED); this one is static")
-    return str(lib), os.pathsep.join(p for p in sys.path if p)
+    return str(lib), os.pathsep.join(_module_path())
+
+
+def _module_path():
+    """This process's ``sys.path``, each folder once and only those that still exist (an
+    embedding FMU adds its resources folder on every instantiation, and the folders of FMUs
+    already freed are gone; a zip archive on the path stays)."""
+    seen, out = set(), []
+    for p in sys.path:
+        if p and p not in seen and os.path.exists(p):
+            seen.add(p)
+            out.append(p)
+    return out
 
 
 def _signal_name(code):

@@ -227,7 +227,12 @@ def test_error_controlled_runs_in_a_study(ssp, tmp_path):
                                                      "extrapolation": 1},
                                       "parameters": {"QuarterCar.k_w": [25000.0]}})
     plan = NEWT.expand(keys.run_inputs(adaptive, {"QuarterCar.k_w": 25000.0}, "", None))
-    assert plan.simulate["tolerance"] == 3e-3 and plan.simulate["max_step"] == 0.010
+    # the max step is the system's own (its SSD's errorControl annotation), not the study's
+    assert plan.simulate["tolerance"] == 3e-3 and "max_step" not in plan.simulate
+    from orchestrator import open_ssp, read_ssd
+    from orchestrator.adaptive import ssd_error_control
+    with open_ssp(ssp) as pkg:
+        assert ssd_error_control(read_ssd(pkg.ssd_path)) == {"max_step": 0.010}
     rf = study.run_study(fixed, tmp_path / "f", serial=True, progress=False, plots=False).rows[0]
     ra = study.run_study(adaptive, tmp_path / "a", serial=True, progress=False,
                          plots=False).rows[0]
