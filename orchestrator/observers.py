@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import matfile
+
 
 class Recorder:
     """Record the values of a :class:`~orchestrator.algorithms.Master` every step.
@@ -167,7 +169,7 @@ class ResultsWriter:
 
 def matlab_names(names):
     """Map names to unique valid Matlab identifiers (letters first, [A-Za-z0-9_], <= 63)."""
-    out, used = [], {"time"}
+    out, used = [], {"time", "variable_names", "matlab_names"}
     for n in names:
         m = re.sub(r"[^0-9A-Za-z_]", "_", n)
         if not m or not m[0].isalpha():
@@ -185,15 +187,11 @@ def matlab_names(names):
 
 def write_mat(path, time, names, data):
     """results.mat: ``time``, one vector per variable, and ``names``/``matlab_names`` lists."""
-    from scipy.io import savemat
     mnames = matlab_names(names)
-    content = {"time": np.asarray(time)}
+    columns = {"time": np.asarray(time)}
     for j, m in enumerate(mnames):
-        content[m] = data[:, j]
-    content["variable_names"] = np.array(list(names), dtype=object)
-    content["matlab_names"] = np.array(mnames, dtype=object)
-    savemat(str(path), content, oned_as="column")
-    return path
+        columns[m] = data[:, j]
+    return matfile.write(path, columns, {"variable_names": list(names), "matlab_names": mnames})
 
 
 @functools.lru_cache(maxsize=1)
