@@ -619,12 +619,34 @@ def _progress(progress, n_steps):
         return None, None, every
     if callable(progress) and progress is not True:
         return None, lambda n: progress(n / n_steps), every
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        return None, None, every
-    bar = tqdm(total=n_steps, unit="step", delay=1.0, leave=False)
-    return bar, lambda n: bar.update(n - bar.n), every
+    bar = _LateBar(n_steps)
+    return bar, bar.tick, every
+
+
+class _LateBar:
+    """A tqdm bar made only once the run has lasted ``delay`` seconds: a short run never
+    imports tqdm (and the multiprocessing lock it creates), and a long one shows the same bar
+    as ``tqdm(delay=...)``."""
+
+    def __init__(self, total, delay=1.0):
+        self.total, self.bar = total, None
+        self.shown_after = _time.perf_counter() + delay
+
+    def tick(self, n):
+        if self.bar is None:
+            if _time.perf_counter() < self.shown_after:
+                return
+            try:
+                from tqdm import tqdm
+            except ImportError:  # pragma: no cover
+                self.shown_after = math.inf
+                return
+            self.bar = tqdm(total=self.total, unit="step", leave=False)
+        self.bar.update(n - self.bar.n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
 
 
 def describe_variables(system):

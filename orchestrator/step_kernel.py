@@ -187,6 +187,13 @@ def _find_blas():
     return None
 
 
+def _scrambled(shape, seed):
+    """Deterministic values in [-2, 2) with no pattern a summation order could hide, made
+    without ``numpy.random`` (whose import would cost a short run more than this check)."""
+    k = np.arange(1, int(np.prod(shape)) + 1, dtype=float).reshape(shape)
+    return (np.sin(k * 12.9898 + seed * 78.233) * 43758.5453) % 1.0 * 4.0 - 2.0
+
+
 def _same_as_numpy(gemv, dot, i64):
     blas_int = c_int64 if i64 else ctypes.c_int
     P = ctypes.POINTER(c_double)
@@ -195,12 +202,11 @@ def _same_as_numpy(gemv, dot, i64):
     gemv.restype = None
     dot.argtypes = [blas_int, P, blas_int, P, blas_int]
     dot.restype = c_double
-    rng = np.random.default_rng(1)
     def ptr(a):
         return a.ctypes.data_as(P)
 
     for m, n in ((9, 233), (4, 61), (3, 17), (1, 233), (2, 5)):
-        G, x = rng.standard_normal((m, n)), rng.standard_normal(n) * 1e3
+        G, x = _scrambled((m, n), 1.0), _scrambled(n, 2.0) * 1e3
         G[np.abs(G) < 1.0] = 0.0
         want, got = np.empty(m), np.empty(m)
         np.dot(G, x, out=want)
