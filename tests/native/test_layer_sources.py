@@ -44,6 +44,7 @@ def test_each_native_fmu_builds_from_its_sources_and_simulates(native_fmus, tmp_
             assert np.all(np.abs(a[out] - b[out]) <= 1e-10 * span), (name, out)
 
 
+@pytest.mark.long   # a source rebuild of every FMI 3.0 twin (the FMI 2.0 one keeps a [one] variant)
 def test_each_fmi3_twin_builds_from_its_sources_and_build_description(native_fmi3_fmus,
                                                                       tmp_path):
     """FMPy compiles each FMI 3.0 twin from sources/ as its buildDescription.xml lists them;
