@@ -11,12 +11,20 @@ restricts the set (while developing one model; the default is all).
 ``extracted_fmus``: the PythonFMU FMUs unzipped once (FMPy and the test driver accept the folder).
 
 Both sets share one build folder, so the build script run on it finds everything up to date.
+
+Under pytest-xdist (``-n``, as the README's test command runs) each worker is its own session:
+``shared_build`` lets the first worker that needs a build make it, in one folder the workers of
+the run share, while the others wait on a file lock and reuse it, so every set is built once per
+run, not once per worker.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
+import pickle
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -26,21 +34,55 @@ ROOT = Path(__file__).resolve().parent.parent
 os.environ.setdefault("NEWT_ROOT", str(ROOT))
 
 
+def _run_root(tmp_path_factory) -> Path:
+    """The temp folder every worker of this run sees: pytest's base temp, or under pytest-xdist
+    its parent (each worker's base temp is ``<run>/popen-gwN``)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+@contextmanager
+def _locked(path: Path):
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def shared_build(tmp_path_factory, name: str, build):
+    """``build(folder)`` run once per test run in ``<run>/<name>``, its (picklable) result
+    returned to every session that asks, also from other xdist workers. A build that raised
+    leaves no result, so the next one to ask builds again and gets the error itself."""
+    root = _run_root(tmp_path_factory)
+    folder = root / name
+    result = folder / ".shared-build.pickle"
+    with _locked(root / f"{name}.lock"):
+        if result.exists():
+            return pickle.loads(result.read_bytes())
+        folder.mkdir(parents=True, exist_ok=True)
+        value = build(folder)
+        result.write_bytes(pickle.dumps(value))
+        return value
+
+
 @pytest.fixture(scope="session")
 def build_root(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("newt_build")
+    return shared_build(tmp_path_factory, "newt_build", lambda folder: folder)
 
 
 @pytest.fixture(scope="session")
-def built_fmus(build_root) -> dict[str, Path]:
-    """Build every FMU once into the session's build folder: ``{name: Path}``."""
+def built_fmus(build_root, tmp_path_factory) -> dict[str, Path]:
+    """Build every FMU once into the run's build folder: ``{name: Path}``."""
     import build_fmus
 
-    return build_fmus.build_all(build_root)
+    return shared_build(tmp_path_factory, "newt_build_python",
+                        lambda _folder: build_fmus.build_all(build_root))
 
 
 @pytest.fixture(scope="session")
-def native_sets(build_root) -> dict[int, dict[str, Path]]:
+def native_sets(build_root, tmp_path_factory) -> dict[int, dict[str, Path]]:
     """Both FMI versions of the native twins, ``{2: {name: Path}, 3: {name: Path}}``."""
     import shutil
     import warnings
@@ -52,7 +94,9 @@ def native_sets(build_root) -> dict[int, dict[str, Path]]:
         warnings.warn(f"native_fmus: {build_native.MINGW} not found, building linux64 only "
                       "(install gcc-mingw-w64-x86-64 for the win64 DLLs)", stacklevel=2)
     only = [n for n in os.environ.get("NEWT_NATIVE_ONLY", "").split(",") if n] or None
-    return build_native.build_sets(build_root, only=only, skip_win64=skip_win64)
+    return shared_build(tmp_path_factory, "newt_build_native",
+                        lambda _folder: build_native.build_sets(build_root, only=only,
+                                                                skip_win64=skip_win64))
 
 
 @pytest.fixture(scope="session")
@@ -70,8 +114,8 @@ def extracted_fmus(built_fmus, tmp_path_factory) -> dict[str, Path]:
     """The built FMUs unzipped once each: ``{name: folder}``."""
     from fmu_helpers import extract_fmu
 
-    root = tmp_path_factory.mktemp("newt_fmus_unzipped")
-    return {name: extract_fmu(path, root / name) for name, path in built_fmus.items()}
+    return shared_build(tmp_path_factory, "newt_fmus_unzipped", lambda root: {
+        name: extract_fmu(path, root / name) for name, path in built_fmus.items()})
 
 
 # PythonFMU 0.7's shared libraries stay loaded in the test process; their static destructors
