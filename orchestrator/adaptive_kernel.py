@@ -31,6 +31,7 @@ K_DONE, K_CHUNK, K_FMI, K_NONFINITE, K_OVER_TOLERANCE = range(5)
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetFMUstate", "fmi2SetFMUstate",
          "fmi2GetInteger", "fmi2GetBoolean")
 NOTES = ("", "over tolerance at min step", "discard")
+NOTE_MIN_STEP = 1
 REC_CAP, ATT_CAP = 4096, 8192
 MAX_SLOTS = 64
 
@@ -123,13 +124,12 @@ class KernelRun:
 
         n = len(m.slots)
         self.slots = (_Slot * n)()
-        z_off, self.zpos = 0, {}
+        z_off = 0
         for ci, s in enumerate(m.slots):
             inst = s.inst
             zi = [v for v in s.zvars if v.type != "Boolean"]
             zb = [v for v in s.zvars if v.type == "Boolean"]
-            for j, v in enumerate(zi + zb):
-                self.zpos[(ci, v.name)] = z_off + j
+            assert all(m.zpos[(ci, v.name)] == z_off + j for j, v in enumerate(zi + zb))
             zi_vr = arr([v.valueReference for v in zi], np.uint32)
             zb_vr = arr([v.valueReference for v in zb], np.uint32)
             fresh = arr(s.lo + s.fresh_at, np.int64)
@@ -212,19 +212,14 @@ class KernelRun:
         m._free()
 
     def _collect(self):
-        """Move the chunk's samples, attempts and trace into the master's lists."""
+        """The chunk's accepted points and rollbacks to the master's observer (in the order
+        they happened), its attempts and trace into the master's lists."""
         m, p = self.m, self.prog
         n, na = p.n_rec, p.n_att
-        m.times.extend(self.rec_t[:n].tolist())
-        m.rows.extend(self.rec_y[:n].copy())
-        if any(i is None for i in m.rec_y):
-            cols = [self.zpos.get((ci, v.name)) if i is None else None
-                    for i, (ci, v) in zip(m.rec_y, m.recorded, strict=True)]
-            z = self.rec_z[:n]
-            m.zrows.extend([[0 if j is None else row[j] for j in cols] for row in z.tolist()])
         a = self.att
         names = [s.inst.name for s in m.slots]
         acc_rows = []
+        r0 = 0          # the chunk's accepted points reported so far
         for j in range(na):
             lim = int(a["lim"][j])
             label = m.labels[lim] if lim >= 0 else "" if lim == -1 else names[-2 - lim]
@@ -233,6 +228,15 @@ class KernelRun:
                                    accepted, label, 0, NOTES[int(a["note"][j])]))
             if accepted:
                 acc_rows.append(j)
+            elif a["note"][j] != NOTE_MIN_STEP:     # rejected or discarded: rolled back
+                r1 = len(acc_rows)
+                if r1 > r0:
+                    self._report(r0, r1)
+                r0 = r1
+                m.observer.rolled_back(float(a["t"][j]), float(a["H"][j]),
+                                       label if lim >= -1 else "discard")
+        if n > r0:
+            self._report(r0, n)
         if m._trace is not None:
             U, d = self.tr
             for r, j in enumerate(acc_rows):
@@ -244,8 +248,13 @@ class KernelRun:
         m.discard_retries, m.over_tolerance = p.discard_retries, p.over_tolerance
         if n and self.nz:
             last = self.rec_z[n - 1]
-            for (ci, name), j in self.zpos.items():
+            for (ci, name), j in m.zpos.items():
                 m.zval[(ci, name)] = last[j]
+            m.Zrow[:self.nz] = last[:self.nz]
+
+    def _report(self, r0, r1):
+        """The chunk's accepted points r0..r1 to the master's observer."""
+        self.m.observer.samples(self.rec_t[r0:r1], self.rec_y[r0:r1], self.rec_z[r0:r1])
 
     def _raise(self, code):
         m, p = self.m, self.prog

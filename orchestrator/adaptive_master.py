@@ -27,6 +27,7 @@ from .bonds import PowerBonds, resolve_bonds
 from .errors import FMUError, SimulationError
 from .fmu_instance import vr_array
 from .graph import gauss_seidel_order
+from .observers import Layout
 
 _EPS = 1e-12
 LADDER = 2
@@ -127,10 +128,19 @@ class AdaptiveMaster:
             s.sources = [src for src in sources if src.component == ci]
             self.slots.append(s)
         self.zval = {}
-        self.rec_y = [self.ypos[(ci, v.name)] if v.type == "Real" else None
-                      for ci, v in recorded]
+        # the Integer/Boolean values in one row, each component's Integers then its Booleans
+        # (the adaptive kernel's layout)
+        self.zpos, zoff = {}, 0
+        for ci, s in enumerate(self.slots):
+            zi = [v for v in s.zvars if v.type != "Boolean"]
+            zb = [v for v in s.zvars if v.type == "Boolean"]
+            for j, v in enumerate(zi + zb):
+                self.zpos[(ci, v.name)] = zoff + j
+            zoff += len(zi) + len(zb)
+        self.nz = zoff
+        self.Zrow = np.zeros(max(zoff, 1))
         self.recorded = recorded
-        self.names = [f"{comps[ci].name}.{v.name}" for ci, v in recorded]
+        self.observer = None       # what the accepted points and the rollbacks are told
         self.rollback = rollback
         self.history = StepHistory()
         self.bonds = PowerBonds(resolve_bonds(system, adaptive.power_bonds, L, self.ypos))
@@ -138,7 +148,6 @@ class AdaptiveMaster:
                      "limiting_steps": np.zeros(self.nu, dtype=int),
                      "rejections": np.zeros(self.nu, dtype=int),
                      "defect_integral": np.zeros(self.nu)}
-        self.times, self.rows, self.zrows = [], [], []
         self.th = []
         self.n_done = 0
         self.t = None
@@ -171,29 +180,17 @@ class AdaptiveMaster:
             if s.zvars:
                 for var, val in zip(s.zvars, s.inst.get_values(s.zvars), strict=True):
                     self.zval[(s.index, var.name)] = val
+                    self.Zrow[self.zpos[(s.index, var.name)]] = val
+
+    def layout(self):
+        """Where the recorded variables are in the rows reported to the observer."""
+        return Layout.of(self.system, self.recorded, self.ypos, self.zpos,
+                         self.Hist.shape[1], self.nz)
 
     def _record(self, t):
-        self.times.append(t)
-        self.rows.append(self.Hist[1].copy() if self.rows else self.Hist[0].copy())
-        if any(i is None for i in self.rec_y):
-            self.zrows.append([self.zval.get((ci, v.name), 0) if i is None else 0
-                               for i, (ci, v) in zip(self.rec_y, self.recorded, strict=True)])
-
-    def completed(self):
-        """Accepted points recorded for good (another thread may read them with :meth:`data`
-        while the run goes on: the lists only grow)."""
-        n = min(len(self.times), len(self.rows))
-        return min(n, len(self.zrows)) if any(i is None for i in self.rec_y) else n
-
-    def data(self, lo=0, hi=None):
-        """(time, 2-D array rows x recorded variables) of the accepted points ``lo`` to
-        ``hi`` (default: all so far)."""
-        n = (len(self.times) if hi is None else hi) - lo
-        out = np.empty((n, len(self.names)))
-        Y = np.array(self.rows[lo:lo + n]) if n else np.zeros((0, self.Hist.shape[1]))
-        for j, i in enumerate(self.rec_y):
-            out[:, j] = Y[:, i] if i is not None else [r[j] for r in self.zrows[lo:lo + n]]
-        return np.array(self.times[lo:lo + n]), out
+        """The accepted point at t (Hist row 1: the newest accepted sample) to the
+        observer."""
+        self.observer.samples(np.array([t]), self.Hist[1:2], self.Zrow[None, :])
 
     # ------------------------------------------------------------------ states
 
@@ -422,6 +419,7 @@ class AdaptiveMaster:
                     self.history.add(t, H, math.nan, False, d.inst.name, 0, "discard")
                     self.discard_retries += 1
                     self._restore(t)
+                    self.observer.rolled_back(t, H, "discard")
                     H = self._fit(t, H / 4, t1, q)
                     cap = H        # the steps after it grow back slowly (10 % a step)
                     continue
@@ -435,6 +433,7 @@ class AdaptiveMaster:
                     self.history.add(t, H, E, False, self.labels[i], its, "")
                     self.conn["rejections"][i] += 1
                     self._restore(t)
+                    self.observer.rolled_back(t, H, self.labels[i])
                     H = self._fit(t, H * fac, t1, q)
                     continue
                 break

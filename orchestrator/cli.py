@@ -137,12 +137,38 @@ def add_adaptive_arguments(parser):
     return parser
 
 
-def adaptive_kwargs(args):
-    """The :func:`~orchestrator.simulation.simulate` keywords of those options."""
-    return {name: getattr(args, name, default) for name, default in (
-        ("tolerance", None), ("min_step", None), ("max_step", None), ("coupling", "explicit"),
-        ("coupling_tolerance", 1e-6), ("max_iterations", 50), ("acceleration", "anderson"),
-        ("power_bonds", None))}
+def settings_from_args(args, record=None, inputs=None):
+    """The :class:`~orchestrator.settings.Settings` of parsed ``run`` arguments (options a
+    parser does not define keep their defaults)."""
+    from .settings import (
+        Algorithm,
+        Components,
+        Coupling,
+        ErrorControl,
+        Experiment,
+        Output,
+        Settings,
+    )
+    opt = lambda name, default=None: getattr(args, name, default)  # noqa: E731
+    return Settings(
+        experiment=Experiment(start_time=args.start_time, stop_time=args.stop_time,
+                              parameter_set=args.parameter_set, overrides=args.overrides,
+                              inputs=inputs),
+        algorithm=Algorithm(name=args.algorithm, step=args.step,
+                            extrapolation=args.extrapolation,
+                            component_steps=opt("component_steps") or None),
+        error_control=ErrorControl(opt("tolerance"), opt("min_step"), opt("max_step")),
+        coupling=Coupling(mode=opt("coupling", "explicit"),
+                          tolerance=opt("coupling_tolerance", 1e-6),
+                          max_iterations=opt("max_iterations", 50),
+                          acceleration=opt("acceleration", "anderson"),
+                          power_bonds=tuple(opt("power_bonds") or ())),
+        components=Components(isolate=opt("isolate") or None,
+                              call_timeout=opt("call_timeout"),
+                              integrator_tolerance=opt("integrator_tolerance")),
+        output=Output(record=record, out_dir=args.out,
+                      progress=False if args.quiet else None,
+                      breadcrumbs=opt("breadcrumbs")))
 
 
 def run_from_args(args, default_ssp=None):
@@ -171,17 +197,7 @@ def run_from_args(args, default_ssp=None):
         record = "all"
     try:
         from .simulation import simulate
-        res = simulate(ssp, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
-                       extrapolation=args.extrapolation, parameter_set=args.parameter_set,
-                       overrides=args.overrides, start_time=args.start_time, record=record,
-                       out_dir=args.out, progress=False if args.quiet else None,
-                       inputs=inputs or None,
-                       component_steps=getattr(args, "component_steps", None) or None,
-                       isolate=getattr(args, "isolate", None) or None,
-                       call_timeout=getattr(args, "call_timeout", None),
-                       integrator_tolerance=getattr(args, "integrator_tolerance", None),
-                       breadcrumbs=getattr(args, "breadcrumbs", None),
-                       **adaptive_kwargs(args))
+        res = simulate(ssp, settings_from_args(args, record, inputs or None))
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - one line, not a trace
         return report(exc)
     if not args.quiet:

@@ -1,4 +1,5 @@
-"""Observers: record variables into preallocated arrays and write run folders.
+"""Observers of a run (what every algorithm reports to: :class:`Observer`), the one that
+records the results (:class:`Recorder`), and the writers of run folders.
 
 A run folder holds ``results.csv`` (``time`` + one column per recorded variable named
 ``component.variable``), ``results.mat`` (same data, Matlab-valid names, plus the original names)
@@ -16,59 +17,155 @@ import numpy as np
 from . import matfile
 
 
-class Recorder:
-    """Record the values of a :class:`~orchestrator.algorithms.Master` every step.
+class Layout:
+    """Where the recorded variables are in the value rows an algorithm hands its observers.
 
-    Each step copies the master's whole current value row (every Real read from the FMUs) and
-    the Integer/Boolean vector into preallocated arrays (one contiguous copy each, no
-    allocation); the requested columns are picked out once at the end.
+    ``names``: ``component.variable`` per recorded variable; ``cols``: per name ``("y", j)``
+    (column j of the Real row) or ``("z", j)`` (of the Integer/Boolean row); ``ny``, ``nz``:
+    the rows' lengths."""
 
-    Parameters
-    ----------
-    master : Master
-    recorded : list of (component index, ModelVariable)
-        The variables reported by :meth:`data` (they must be among those the master reads).
-    n_rows : int
-        Number of communication points (steps + 1).
-    t0, h : float
-        Start time and macro step: time = t0 + row * h (exact, no accumulation).
+    def __init__(self, names, cols, ny, nz):
+        self.names, self.cols, self.ny, self.nz = list(names), list(cols), ny, nz
+
+    @classmethod
+    def of(cls, system, recorded, ypos, zpos, ny, nz):
+        """The layout of ``recorded`` (component index, ModelVariable) in an algorithm's rows
+        (``ypos`` / ``zpos``: (component index, name) -> column)."""
+        comps = system.components
+        names = [f"{comps[ci].name}.{v.name}" for ci, v in recorded]
+        cols = [("y", ypos[(ci, v.name)]) if v.type == "Real" else ("z", zpos[(ci, v.name)])
+                for ci, v in recorded]
+        return cls(names, cols, ny, nz)
+
+    def pick(self, Y, Z):
+        """(rows x recorded variables) from Real rows ``Y`` and Integer/Boolean rows ``Z``."""
+        out = np.empty((len(Y), len(self.names)))
+        for kind, src in (("y", Y), ("z", Z)):
+            js = [j for j, (k, _) in enumerate(self.cols) if k == kind]
+            if js:      # one row-wise gather per kind: far cheaper than a column at a time
+                out[:, js] = src[:, [self.cols[j][1] for j in js]]
+        return out
+
+
+class Observer:
+    """What every algorithm tells the observers of a run (libcosim's ``observer``); each hook
+    is optional. The algorithm calls, in this order: :meth:`start` once, then :meth:`samples`
+    (one or more accepted communication points at a time, the first one the state after
+    initialisation) and :meth:`rolled_back` (a step was rejected and every component restored
+    to its start) as they happen, then :meth:`finish`."""
+
+    def start(self, layout, t0, n_rows=None, grid=None):
+        """``layout``: :class:`Layout`; ``n_rows``: the communication points the run will have
+        (fixed step), else None; ``grid``: ``(t0, h)`` when time = t0 + row * h exactly."""
+
+    def samples(self, t, Y, Z):
+        """Accepted points at times ``t`` (array); ``Y`` / ``Z``: their Real and
+        Integer/Boolean rows in the layout's columns (views: copy what you keep)."""
+
+    def rolled_back(self, t, step, reason):
+        """An attempted step of ``step`` s from ``t`` was rejected (``reason``: the limiting
+        connection, or ``'discard'``) and every component is back at ``t``; points after
+        ``t`` seen so far are void."""
+
+    def finish(self):
+        """The run ended (completed, failed or interrupted)."""
+
+
+class Observers(Observer):
+    """Several observers fed as one, in order."""
+
+    def __init__(self, observers):
+        self.all = list(observers)
+
+    def start(self, layout, t0, n_rows=None, grid=None):
+        for o in self.all:
+            o.start(layout, t0, n_rows, grid)
+
+    def samples(self, t, Y, Z):
+        for o in self.all:
+            o.samples(t, Y, Z)
+
+    def rolled_back(self, t, step, reason):
+        for o in self.all:
+            o.rolled_back(t, step, reason)
+
+    def finish(self):
+        for o in self.all:
+            o.finish()
+
+
+class Recorder(Observer):
+    """The run's results: the observer that records every accepted point into preallocated
+    arrays (each point one contiguous copy of the algorithm's Real row and Integer/Boolean
+    row, no allocation; storage doubles when a variable-step run outgrows it); the requested
+    columns are picked out once at the end.
+
+    A stepping kernel may write whole chunks straight into :meth:`buffers` and set
+    :attr:`rows` (the fixed-step C kernel does); another thread may read the rows below
+    :meth:`completed` with :meth:`data` while the run goes on.
     """
 
-    def __init__(self, master, recorded, n_rows, t0=0.0, h=1.0):
-        comps = master.system.components
-        self.names = [f"{comps[ci].name}.{v.name}" for ci, v in recorded]
-        self._master = master
-        self._cols = []
-        for ci, v in recorded:
-            if v.type == "Real":
-                self._cols.append(("y", master.ypos[(ci, v.name)]))
-            else:
-                self._cols.append(("z", master.zpos[(ci, v.name)]))
-        self._dy = np.zeros((n_rows, master.ny))
-        self._dz = np.zeros((n_rows, master.nz))
-        self._Z = master.Z[:master.nz]
-        self._has_z = master.nz > 0
-        self.t0, self.h = t0, h
+    def __init__(self):
+        self.layout, self.names = None, []
         self.rows = 0
+        self.rollbacks = 0
         self.live = None     # a stepping kernel's result record (``n_done``), while it runs
 
-    def record(self, row, n_done):
-        """Store the values after ``n_done`` steps into row ``row``."""
-        self._dy[row] = self._master.rows[n_done % self._master.R]
-        if self._has_z:
-            self._dz[row] = self._Z
-        self.rows = row + 1
+    def start(self, layout, t0, n_rows=None, grid=None):
+        self.layout, self.names = layout, layout.names
+        cap = n_rows if n_rows is not None else 1024
+        self._dy = np.zeros((cap, layout.ny))
+        self._dz = np.zeros((cap, layout.nz))
+        self._t = None if grid is not None else np.zeros(cap)
+        self.grid = grid
+        self.rows = 0
+
+    def _grow(self, need):
+        cap = max(need, 2 * len(self._dy))
+        for name in ("_dy", "_dz", "_t"):
+            old = getattr(self, name)
+            if old is not None:
+                new = np.zeros((cap,) + old.shape[1:])
+                new[:len(old)] = old
+                setattr(self, name, new)   # a reader holding the old array still sees its rows
+
+    def sample(self, t, y, z=None):
+        """One accepted point: ``y`` / ``z`` its Real and Integer/Boolean rows."""
+        r = self.rows
+        if r >= len(self._dy):
+            self._grow(r + 1)
+        self._dy[r] = y
+        if z is not None and self.layout.nz:
+            self._dz[r] = z[:self.layout.nz]
+        if self._t is not None:
+            self._t[r] = t
+        self.rows = r + 1
+
+    def samples(self, t, Y, Z):
+        r, n = self.rows, len(Y)
+        if r + n > len(self._dy):
+            self._grow(r + n)
+        self._dy[r:r + n] = Y
+        if self.layout.nz:
+            self._dz[r:r + n] = Z[:, :self.layout.nz]
+        if self._t is not None:
+            self._t[r:r + n] = t
+        self.rows = r + n
+
+    def rolled_back(self, t, step, reason):
+        self.rollbacks += 1
+        if self._t is not None:     # points after t are void (an algorithm that records
+            while self.rows and self._t[self.rows - 1] > t:   # before it may reject)
+                self.rows -= 1
 
     def buffers(self):
         """The preallocated ``(rows x ny)`` Real and ``(rows x nz)`` Integer/Boolean arrays
-        that :meth:`record` fills (a stepping kernel that records whole chunks writes them
-        and sets :attr:`rows`)."""
+        (row r: the r-th point) that :meth:`sample` fills."""
         return self._dy, self._dz
 
     def completed(self):
         """Rows recorded for good, also while a stepping kernel runs in another thread (it
-        counts them per step): rows below this are never written again, so another thread
-        may read them with :meth:`data` while the run goes on."""
+        counts them per step): rows below this are never written again."""
         live = self.live
         return max(self.rows, live.n_done + 1) if live is not None else self.rows
 
@@ -76,12 +173,11 @@ class Recorder:
         """(time, 2-D array rows x variables) of rows ``lo <= row < hi`` (default: every row
         recorded so far)."""
         n = self.rows if hi is None else hi
-        out = np.empty((n - lo, len(self.names)))
-        for kind, src in (("y", self._dy), ("z", self._dz)):
-            js = [j for j, (k, _) in enumerate(self._cols) if k == kind]
-            if js:      # one row-wise gather per kind: far cheaper than a column at a time
-                out[:, js] = src[lo:n, [self._cols[j][1] for j in js]]
-        return self.t0 + self.h * np.arange(lo, n), out
+        if self.layout is None:
+            return np.zeros(0), np.zeros((0, 0))
+        t = self._t[lo:n].copy() if self._t is not None else \
+            self.grid[0] + self.grid[1] * np.arange(lo, n)
+        return t, self.layout.pick(self._dy[lo:n], self._dz[lo:n])
 
 
 def write_csv(path, time, names, data):

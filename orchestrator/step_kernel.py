@@ -3,7 +3,7 @@
 With native FMUs the Python of :meth:`Master.step <orchestrator.algorithms.Master.step>` (the
 ctypes calls, the dot product, the checks) costs several times the FMUs themselves. The kernel
 (``_step_kernel.c``, plain C, no Python API) runs exactly the operations of ``Master.step`` and
-of :meth:`Recorder.record <orchestrator.observers.Recorder.record>` for ``n0 <= n < n1``; the
+of :meth:`Recorder.sample <orchestrator.observers.Recorder.sample>` for ``n0 <= n < n1``; the
 caller keeps the chunks short (progress, SIGINT/SIGTERM between chunks). The Python loop stays
 the reference and the fallback:
 
@@ -357,8 +357,8 @@ class KernelRunner:
     initialisation read and recorded as row 0).
 
     :meth:`run` has the effect of ``master.step(n, t0 + n * h, h)`` followed by
-    ``recorder.record(n + 1, n + 1)`` for each step: same failures (raised by the master's
-    own Python code), same recorded rows.
+    ``recorder.sample(t, master.current_row(n + 1), master.Z)`` for each step: same failures
+    (raised by the master's own Python code), same recorded rows.
     """
 
     def __init__(self, lib, master, recorder, t0, h, crumbs=None):
@@ -415,7 +415,7 @@ class KernelRunner:
             if code in (RUN_DIRTY, RUN_RESUME):
                 first = self.errors[res.err][1] if code == RUN_RESUME else 0
                 m.step(n, t, h, first=first)     # numpy's dense product spreads the NaN
-                rec.record(n + 1, n + 1)
+                rec.sample(None, m.current_row(n + 1), m.Z)
                 n += 1
                 continue
             self._raise(code, t)

@@ -103,14 +103,14 @@ def supervise(body, stop, on_wait=None, grace=GRACE):
 
 class RunState:
     """What the worker thread of a run has built so far, read by the supervising thread:
-    the FMU instances, the recorder (fixed step) or variable-step master, the outcome."""
+    the FMU instances, the algorithm, the results' recorder (once it records), the outcome."""
 
     def __init__(self, crumbs):
         self.crumbs = crumbs
         self.stop = Stop()
         self.instances = []
-        self.rec = None            # Recorder, or the AdaptiveMaster (it records itself)
-        self.adaptive_rec = None
+        self.rec = None            # the results' Recorder, once the first point is in
+        self.algorithm = None
         self.error = None
         self.ended = None          # the ComponentTerminated of an FMU that ended the run
         self.early = {}            # {component: doSteps that returned early}

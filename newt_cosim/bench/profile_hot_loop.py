@@ -209,7 +209,7 @@ def master_loop(ssp, h, stop, dll, algorithm, extrapolation):
     from orchestrator.algorithms import Master
     from orchestrator.fmu_instance import FMUInstance
     from orchestrator.initialisation import initialise
-    from orchestrator.observers import Recorder
+    from orchestrator.observers import Layout, Recorder
     from orchestrator.ssd import read_ssd
     from orchestrator.ssp import open_ssp
     from orchestrator.system import load_system, select_variables
@@ -233,14 +233,16 @@ def master_loop(ssp, h, stop, dll, algorithm, extrapolation):
     def loop(n_steps=n):
         m = Master(system, insts, algorithm, extrapolation, recorded, ())
         m.read_outputs()
-        rec = Recorder(m, recorded, n_steps + 1, 0.0, h)
-        rec.record(0, 0)
-        step, record = m.step, rec.record
+        rec = Recorder()
+        rec.start(Layout.of(system, recorded, m.ypos, m.zpos, m.ny, m.nz), 0.0, n_steps + 1,
+                  grid=(0.0, h))
+        rec.sample(0.0, m.current_row(0), m.Z)
+        step, sample, row, Z = m.step, rec.sample, m.current_row, m.Z
         every = max(1, n_steps // 100)
         next_tick = every
-        for k in range(n_steps):  # the loop of orchestrator.simulation._run
+        for k in range(n_steps):  # the loop of orchestrator.algorithm.FixedStep
             step(k, k * h, h)
-            record(k + 1, k + 1)
+            sample(None, row(k + 1), Z)
             if k + 1 == next_tick:
                 next_tick += every
 

@@ -111,7 +111,7 @@ def test_component_rate_is_kept(ssp):
     (dict(coupling="bogus", step=1e-2), "unknown coupling"),
 ])
 def test_nonsense_refused_before_loading(ssp, monkeypatch, kwargs, text):
-    import orchestrator.simulation as sim
+    import orchestrator.execution as sim
 
     def boom(*a, **k):
         raise AssertionError("an FMU was loaded")
