@@ -4,9 +4,12 @@
  *
  * Operation for operation the Python loop, which stays the reference and the fallback: the
  * same mean weights (Lagrange basis integrals in the same order of operations), the same input
- * sums (row by row from the first term), the same estimate, controller, step ladder, rejection,
- * discard retry and acceptance bookkeeping, so both give the same bits. No Python API: loaded
- * with ctypes.CDLL, the GIL is released while it runs. Compile with -ffp-contract=off.
+ * sums (row by row from the first term), the same estimate and acceptance bookkeeping, so both
+ * give the same bits. The step-size controller (the step taken, its factor, rejection, the
+ * minimum-step floor, the discard retry and cap: the ctl_* functions) is not written here: it
+ * is generated from orchestrator/controller.py and put in front of this file when it is built
+ * (orchestrator/adaptive_kernel.py). No Python API: loaded with ctypes.CDLL, the GIL is
+ * released while it runs. Compile with -ffp-contract=off.
  */
 
 #include <math.h>
@@ -14,7 +17,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#define ADAPTIVE_KERNEL_ABI 1
+#define ADAPTIVE_KERNEL_ABI 2
 #define MAXN 4              /* nodes of a mean weight: k + 2, extrapolation order k <= 2 */
 #define ATTEMPT_MARGIN 128  /* attempts one step may take (rejections, discards) at most */
 
@@ -65,9 +68,9 @@ typedef struct {
     double *th;             /* times of the accepted samples, newest first */
     int64_t nth;
     void **states;          /* per slot: the saved FMU state (NULL: none) */
-    double tol, min_step, max_step, t1, eps, safety, shrink, grow;
-    int64_t ladder, over_limit, has_cap;
-    double t, H, cap;       /* loop state, in and out */
+    double tol, min_step, max_step, t1, eps;
+    int64_t over_limit;
+    double t, H, cap;       /* loop state, in and out (cap 0: none) */
     int64_t over_run, over_tolerance, discard_retries, n_done;
     double *rec_t, *rec_y, *rec_z;  /* accepted samples of this chunk */
     int64_t nz, rec_cap, n_rec;
@@ -90,7 +93,6 @@ enum { STEP_OK = 0, STEP_DISCARD = 1, STEP_FAIL = 2 };
 int adaptive_kernel_abi(void) { return ADAPTIVE_KERNEL_ABI; }
 
 static double dmax(double a, double b) { return b > a ? b : a; }
-static double dmin(double a, double b) { return b < a ? b : a; }
 
 /* adaptive.mean_weights: w[j] = mean over [0, 1] of the Lagrange basis polynomial j through
  * s = nodes / H; its coefficients by multiplying (x - s_i) in, ascending powers */
@@ -163,17 +165,7 @@ static int fail(Prog *p, int64_t slot, int64_t call, int status, double t)
 /* AdaptiveMaster._fit without a rate quantum */
 static double fit(const Prog *p, double t, double H)
 {
-    H = dmin(dmax(H, p->min_step), p->max_step);
-    if (H < p->max_step) {
-        double j = floor((double)p->ladder * log2(H / p->min_step) + 1e-9);
-        H = p->min_step * pow(2.0, j / (double)p->ladder);
-    }
-    double rest = p->t1 - t;
-    if (H >= rest - p->eps * dmax(1.0, fabs(p->t1)))
-        return rest;
-    if (rest - H < p->min_step)
-        H = rest / 2;
-    return H;
+    return ctl_fit_step(t, H, p->t1, p->min_step, p->max_step, 0.0);
 }
 
 static int64_t save(Prog *p)
@@ -357,23 +349,21 @@ int64_t adaptive_kernel_run(Prog *p, double t_end)
             if (r == STEP_FAIL)
                 return code;
             if (r == STEP_DISCARD) {
-                if (H <= p->min_step * (1 + 1e-9))
+                if (ctl_at_min_step(H, p->min_step, 0.0))
                     return fail(p, p->f_slot, C_DO_STEP, (int)p->f_status, t);
                 attempt(p, t, H, NAN, 0, -2 - p->f_slot, NOTE_DISCARD);
                 p->discard_retries++;
                 if ((code = restore(p)) != K_DONE)
                     return code;
-                H = fit(p, t, H / 4);
+                H = fit(p, t, ctl_discard_retry(H));
                 p->cap = H;
-                p->has_cap = 1;
                 continue;
             }
             E = estimate(p, &W, &i);
-            int64_t order = i >= 0 && p->feeds[i] ? 1 : W.m;
-            fac = E > 0 ? p->safety * pow(E, -1.0 / (double)order) : p->grow;
-            fac = dmin(dmax(fac, p->shrink), p->grow);
-            at_min = H <= p->min_step * (1 + 1e-9);
-            if (E > 1 && !at_min) {
+            double order = ctl_error_order(i >= 0 && p->feeds[i], (double)W.m);
+            fac = ctl_step_factor(1, E, order);
+            at_min = ctl_at_min_step(H, p->min_step, 0.0);
+            if (ctl_rejects(1, E, at_min, 1)) {
                 attempt(p, t, H, E, 0, i, NOTE_NONE);
                 p->rejections[i]++;
                 if ((code = restore(p)) != K_DONE)
@@ -384,8 +374,8 @@ int64_t adaptive_kernel_run(Prog *p, double t_end)
             break;
         }
         int64_t note = NOTE_NONE;
+        p->over_run = ctl_over_tolerance_run(p->over_run, 1, E, at_min);
         if (E > 1) {            /* at the minimum step: kept, unless it lasts */
-            p->over_run++;
             note = NOTE_MIN_STEP;
             p->over_tolerance++;
             if (p->over_run > p->over_limit) {
@@ -395,17 +385,12 @@ int64_t adaptive_kernel_run(Prog *p, double t_end)
                 p->f_time = t;
                 return K_OVER_TOLERANCE;
             }
-        } else
-            p->over_run = 0;
+        }
         if ((code = accept(p, t, H, E, i, note)) != K_DONE)
             return code;
         p->t = fabs(t + H - t1) <= tiny ? t1 : t + H;
-        H = H * fac;
-        if (p->has_cap) {
-            H = dmin(H, p->cap);
-            p->cap = p->cap * 1.1;
-        }
-        p->H = H;
+        p->H = ctl_next_step(H, fac, p->cap);
+        p->cap = ctl_next_cap(p->cap);
     }
     return K_DONE;
 }

@@ -18,7 +18,9 @@ far); the step's error ``E`` is the largest scaled defect (its connection is the
 *limiting connection*). ``E <= 1`` accepts the step; the next one is
 ``H * clip(0.9 * E^(-1/(k+1)), 0.2, 2)`` within ``[min_step, max_step]``. ``E > 1`` rejects it
 when every FMU can get and set its state (rollback), else it is kept and only the next step
-shrinks (no rejection: the manifest says ``rollback: false``).
+shrinks (no rejection: the manifest says ``rollback: false``). These decisions are written
+once, in :mod:`orchestrator.controller`, which the Python loop calls and the C kernel is
+generated from.
 """
 
 import dataclasses
@@ -30,7 +32,6 @@ from .errors import SimulationError, SSPError
 from .multirate import own_steps
 
 COUPLINGS = ("explicit", "iterative")
-SAFETY, SHRINK, GROW = 0.9, 0.2, 2.0
 #: Input extrapolation order of an error-controlled run unless the caller sets one. Order 1
 #: makes the estimated defect O(H^2), so the step grows where the inputs are smooth and the
 #: error falls with the tolerance faster than the step count grows; order 0 (the fixed-step

@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 from fmpy.fmi2 import fmi2FMUstate
 
-from . import step_kernel
-from .adaptive import GROW, SAFETY, SHRINK, over_limit
+from . import controller, step_kernel
+from .adaptive import over_limit
 from .errors import OrchestratorError, SimulationError
 
-ABI = 1
+ABI = 2
 SOURCE = Path(__file__).with_name("_adaptive_kernel.c")
 K_DONE, K_CHUNK, K_FMI, K_NONFINITE, K_OVER_TOLERANCE = range(5)
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetFMUstate", "fmi2SetFMUstate",
@@ -55,8 +55,8 @@ class _Prog(ctypes.Structure):
         (_P, "slots"), (_I, "nslots"), (_P, "order Hist"), (_I, "ny k"), (_P, "U"), (_I, "nu"),
         (_P, "src gain offset feeds declared peak floor max_error max_error_time "
              "defect_integral limiting_steps rejections th"), (_I, "nth"), (_P, "states"),
-        (_D, "tol min_step max_step t1 eps safety shrink grow"),
-        (_I, "ladder over_limit has_cap"), (_D, "t H cap"),
+        (_D, "tol min_step max_step t1 eps"),
+        (_I, "over_limit"), (_D, "t H cap"),
         (_I, "over_run over_tolerance discard_retries n_done"), (_P, "rec_t rec_y rec_z"),
         (_I, "nz rec_cap n_rec"), (_P, "att_t att_H att_E att_acc att_lim att_note"),
         (_I, "att_cap n_att"), (_P, "tr_U tr_d d err work zbuf"),
@@ -72,7 +72,8 @@ def load():
         return None, f"python ({step_kernel.ENV}=python)"
     if "lib" not in _STATE:
         lib, reason = step_kernel.build_library(SOURCE, "adaptive_kernel_abi", ABI,
-                                                "adaptive kernel")
+                                                "adaptive kernel",
+                                                prelude=controller.c_source())
         if lib is not None:
             lib.adaptive_kernel_run.argtypes = [ctypes.POINTER(_Prog), c_double]
             lib.adaptive_kernel_run.restype = c_int64
@@ -172,8 +173,8 @@ class KernelRun:
             *(c[k].ctypes.data for k in ("max_error", "max_error_time", "defect_integral",
                                          "limiting_steps", "rejections")),
             self.th.ctypes.data, 0, ctypes.addressof(self.states),
-            a.tolerance, a.min_step, a.max_step, 0.0, m.EPS, SAFETY, SHRINK, GROW,
-            m.LADDER, over_limit(a, m.k, n), 0, 0.0, a.initial_step, 0.0, 0, 0, 0, m.n_done,
+            a.tolerance, a.min_step, a.max_step, 0.0, m.EPS,
+            over_limit(a, m.k, n), 0.0, a.initial_step, 0.0, 0, 0, 0, m.n_done,
             self.rec_t.ctypes.data, self.rec_y.ctypes.data, self.rec_z.ctypes.data,
             self.nz, REC_CAP, 0, *(self.att[k].ctypes.data for k in (
                 "t", "H", "E", "acc", "lim", "note")), ATT_CAP, 0,

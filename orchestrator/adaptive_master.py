@@ -11,10 +11,8 @@ import math
 import numpy as np
 from fmpy.fmi2 import fmi2Real
 
+from . import controller as ctl
 from .adaptive import (
-    GROW,
-    SAFETY,
-    SHRINK,
     StepHistory,
     _Discarded,
     _floor,
@@ -29,8 +27,7 @@ from .fmu_instance import vr_array
 from .graph import gauss_seidel_order
 from .observers import Layout
 
-_EPS = 1e-12
-LADDER = 2
+_EPS = ctl.END_SLACK
 
 
 def _mix(w, lo, A):
@@ -57,7 +54,7 @@ class AdaptiveMaster:
     :mod:`orchestrator.adaptive_kernel` when it can be built (same bits); the loop here is the
     reference and runs everything else."""
 
-    EPS, LADDER = _EPS, LADDER
+    EPS = _EPS
 
     def __init__(self, system, instances, algorithm, extrapolation, recorded, sources,
                  adaptive, rates, rollback):
@@ -313,7 +310,7 @@ class AdaptiveMaster:
         w_old, w_fresh, w_true, order = self._weights(H)
         self._step_all(t, H, w_old, w_fresh)
         err, E, i = self._estimate(self.U[:self.nu].copy(), w_true)
-        return err, E, i, 1 if i >= 0 and self.feeds[i] else order, 0
+        return err, E, i, ctl.error_order(i >= 0 and self.feeds[i], order), 0
 
     def _iterate(self, t, H):
         """Repeat the step from the saved state until the inputs converge (IQN-ILS)."""
@@ -339,7 +336,7 @@ class AdaptiveMaster:
             worst = (float(r[j]) if self.nu else 0.0, j)
             if worst[0] <= 1.0:
                 err, E, i = self._estimate(x, w_true)
-                return err, E, i, 1 if i >= 0 and self.feeds[i] else order, it
+                return err, E, i, ctl.error_order(i >= 0 and self.feeds[i], order), it
             x = fp.update(x, fx)
             if not np.all(np.isfinite(x)):
                 break
@@ -354,25 +351,8 @@ class AdaptiveMaster:
     # ------------------------------------------------------------------ the run
 
     def _fit(self, t, H, t1, q):
-        """The step actually taken from t: within the limits, a whole number of the rate
-        quantum ``q``, ending exactly at t1 without leaving a sliver shorter than min step."""
-        a = self.a
-        H = min(max(H, a.min_step), a.max_step)
-        if H < a.max_step:
-            # a ladder of LADDER steps per octave: FMUs that cache per step size (matrix
-            # exponentials) see a few dozen distinct steps, not a new one every step
-            j = math.floor(LADDER * math.log2(H / a.min_step) + 1e-9)
-            H = a.min_step * 2.0 ** (j / LADDER)
-        if q:
-            H = max(q, math.floor(H / q + 1e-9) * q)
-        rest = t1 - t
-        if H >= rest - _EPS * max(1.0, abs(t1)):
-            return rest
-        if rest - H < a.min_step:
-            H = rest / 2
-            if q:
-                H = max(q, round(H / q) * q)
-        return H
+        """The step actually taken from t (:func:`orchestrator.controller.fit_step`)."""
+        return ctl.fit_step(t, H, t1, self.a.min_step, self.a.max_step, q or 0.0)
 
     def run(self, t0, t1, q, stop, tick=None):
         """Step from t0 to t1; ``stop.check(t)`` between steps, ``tick(fraction)``."""
@@ -390,8 +370,9 @@ class AdaptiveMaster:
         t = t0
         next_tick = 0.01
         over_run = 0
-        cap = None
+        cap = 0.0          # none; after a discard the steps grow back slowly
         span = t1 - t0
+        qc = q or 0.0
         while t < t1 - _EPS * max(1.0, abs(t1)):
             stop.check(t)
             H = self._fit(t, H, t1, q)
@@ -414,22 +395,18 @@ class AdaptiveMaster:
                                        f"discard at t={d.t:.6g} (not retried: not every FMU "
                                        "can get and set its state)", component=d.inst.name,
                                        time=d.t, status="discard") from None
-                    if H <= a.min_step * (1 + 1e-9) or (q and H <= q * 1.000001):
+                    if ctl.at_min_step(H, a.min_step, qc):
                         d.inst.raise_status("fmi2DoStep", d.status, d.t)
                     self.history.add(t, H, math.nan, False, d.inst.name, 0, "discard")
                     self.discard_retries += 1
                     self._restore(t)
                     self.observer.rolled_back(t, H, "discard")
-                    H = self._fit(t, H / 4, t1, q)
-                    cap = H        # the steps after it grow back slowly (10 % a step)
+                    H = self._fit(t, ctl.discard_retry(H), t1, q)
+                    cap = H
                     continue
-                if not control:
-                    fac = 1.0
-                else:
-                    fac = SAFETY * E ** (-1.0 / order) if E > 0 else GROW
-                    fac = min(max(fac, SHRINK), GROW)
-                at_min = H <= a.min_step * (1 + 1e-9) or (q is not None and H <= q * 1.000001)
-                if control and E > 1 and self.rollback and not at_min:
+                fac = ctl.step_factor(control, E, order)
+                at_min = ctl.at_min_step(H, a.min_step, qc)
+                if ctl.rejects(control, E, at_min, self.rollback):
                     self.history.add(t, H, E, False, self.labels[i], its, "")
                     self.conn["rejections"][i] += 1
                     self._restore(t)
@@ -438,9 +415,9 @@ class AdaptiveMaster:
                     continue
                 break
             note = ""
+            over_run = ctl.over_tolerance_run(over_run, control, E, at_min)
             if control and E > 1:
                 if at_min:
-                    over_run += 1
                     note = "over tolerance at min step"
                     self.over_tolerance += 1
                     # a jump in a source cannot be resolved by any step (the defect is half
@@ -457,15 +434,11 @@ class AdaptiveMaster:
                             variable=self.links[i].dst_var.name)
                 else:
                     note = "over tolerance (no rollback)"
-                    over_run = 0
-            else:
-                over_run = 0
             self._accept(t, H, err, E, i, its, note)
             t = t1 if abs(t + H - t1) <= _EPS * max(1.0, abs(t1)) else t + H
             self.t = t
-            H = H * fac
-            if cap is not None:
-                H, cap = min(H, cap), cap * 1.1
+            H = ctl.next_step(H, fac, cap)
+            cap = ctl.next_cap(cap)
             if tick is not None and (t - t0) / span >= next_tick:
                 next_tick += 0.01
                 tick((t - t0) / span)

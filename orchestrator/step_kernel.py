@@ -91,6 +91,21 @@ def _library_path(cc, source=SOURCE, abi=ABI):
     return cache_dir() / f"{source.stem.lstrip('_')}-{key.hexdigest()[:16]}{ext}"
 
 
+def _with_prelude(source, prelude):
+    """The file holding ``prelude`` and then ``source`` (``#line`` keeps the compiler's
+    messages on the source's own lines), in the cache, named by its content."""
+    text = f"{prelude}\n#line 1 \"{source.name}\"\n{source.read_text(encoding='utf-8')}"
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    path = cache_dir() / f"{source.stem}-{digest}.c"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=path.stem + "-", suffix=".c.tmp", dir=path.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)       # atomic: a parallel first use sees all of it or none
+    return path
+
+
 def _compile(cc, target, source=SOURCE):
     """Compile ``source`` into ``target`` (atomic: parallel first uses cannot see half a
     file)."""
@@ -122,15 +137,19 @@ def load():
     return _STATE["lib"], _STATE["reason"]
 
 
-def build_library(source, abi_symbol, abi, what="step kernel"):
+def build_library(source, abi_symbol, abi, what="step kernel", prelude=None):
     """``(ctypes.CDLL, None)`` of ``source`` compiled into the cache (once per source, flags
-    and platform), or ``(None, reason)``; the library's ``abi_symbol()`` must return ``abi``."""
+    and platform), or ``(None, reason)``; the library's ``abi_symbol()`` must return ``abi``.
+    ``prelude``: generated C put in front of the source (the program compiled is written
+    into the cache beside the library)."""
     if sys.platform == "win32":
         return None, "python (no kernel build on Windows)"
     cc = os.environ.get("CC") or "cc"
     if not source.is_file():
         return None, f"python (kernel source {source.name} not installed)"
     try:
+        if prelude is not None:
+            source = _with_prelude(source, prelude)
         path = _library_path(cc, source, abi)
         if not path.is_file():
             if shutil.which(cc) is None:
