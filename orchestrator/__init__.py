@@ -7,7 +7,8 @@ component, optional C step kernel) or with error-controlled variable macro steps
 iterative coupling with Anderson acceleration, optional C kernel), and records the run folder
 (CSV, MAT, manifest). docs/orchestrator.md describes it module by module.
 
-Public API: :func:`simulate`, :func:`check_system`, :class:`SimulationResult`,
+Public API: :func:`simulate` and its :class:`Settings`, :class:`Observer` (what every algorithm
+reports to), :func:`check_system`, :class:`SimulationResult`,
 :class:`ExtractionCache` (reuse extracted archives across runs, for sweeps),
 :func:`validate_ssd`, :func:`read_ssv` / :func:`write_ssv`, and the errors in
 :mod:`orchestrator.errors`.
@@ -29,14 +30,17 @@ from .errors import (
     SSPError,
     UnsafeArchiveError,
 )
+from .observers import Observer
 from .schema import validate_ssd
+from .settings import Settings
 from .simulation import SimulationResult, check_system, simulate
 from .ssd import read_ssd
 from .ssp import open_ssp
 from .ssv import read_ssv, write_ssv
 
-__all__ = ["simulate", "check_system", "SimulationResult", "ExtractionCache", "validate_ssd",
-           "open_ssp", "read_ssd", "read_ssv", "write_ssv", "OrchestratorError", "SSPError",
+__all__ = ["simulate", "Settings", "Observer", "check_system", "SimulationResult",
+           "ExtractionCache", "validate_ssd", "open_ssp", "read_ssd", "read_ssv", "write_ssv",
+           "OrchestratorError", "SSPError",
            "UnsafeArchiveError", "ConnectionError_", "ParameterError", "FMUError",
            "SimulationError", "SimulationInterrupted", "InitialisationError", "OutputError",
            "ComponentCrashError"]
