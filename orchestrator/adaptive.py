@@ -54,7 +54,7 @@ STEP_COLUMNS = ("time", "step", "error", "accepted", "limiting", "iterations", "
 @dataclasses.dataclass(frozen=True)
 class AdaptiveSettings:
     """What a variable-step or iterative run adds to :class:`~orchestrator.simulation.
-    RunSettings` (checked by :func:`check_settings` before anything is loaded)."""
+    RunPlan` (checked by :func:`check_settings` before anything is loaded)."""
     tolerance: float = None          # relative; None: fixed step (iterative coupling only)
     min_step: float = None
     max_step: float = None
