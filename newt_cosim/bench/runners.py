@@ -96,12 +96,16 @@ def _n_steps(stop, h):
 # --------------------------------------------------------------------------- ours
 
 def _ours(ssp, ssp_dir, h, stop, algorithm, extrapolation, isolate=None):
-    from orchestrator import simulate
+    from orchestrator import Settings, simulate
+    from orchestrator.settings import Algorithm, Components, Experiment, Output
 
     clock = _LoopClock()
+    settings = Settings(experiment=Experiment(stop_time=stop),
+                        algorithm=Algorithm(name=algorithm, step=h, extrapolation=extrapolation),
+                        components=Components(isolate=isolate),
+                        output=Output(progress=clock, record=list(SIGNALS)))
     w0 = time.perf_counter()
-    res = simulate(ssp, stop_time=stop, step=h, algorithm=algorithm, extrapolation=extrapolation,
-                   progress=clock, record=list(SIGNALS), isolate=isolate)
+    res = simulate(ssp, settings)
     wall = time.perf_counter() - w0
     return Run(wall, _n_steps(stop, h), np.asarray(res.time),
                {s: np.asarray(res[s]) for s in SIGNALS}, *clock.times())
@@ -109,13 +113,17 @@ def _ours(ssp, ssp_dir, h, stop, algorithm, extrapolation, isolate=None):
 
 def _ours_adaptive(ssp, ssp_dir, tol, stop, algorithm, extrapolation):
     from newt_cosim.scenario import ADAPTIVE_MAX_STEP
-    from orchestrator import simulate
+    from orchestrator import Settings, simulate
+    from orchestrator.settings import Algorithm, Coupling, ErrorControl, Experiment, Output
 
     clock = _LoopClock()
+    settings = Settings(experiment=Experiment(stop_time=stop),
+                        algorithm=Algorithm(name=algorithm, extrapolation=extrapolation),
+                        error_control=ErrorControl(tolerance=tol, max_step=ADAPTIVE_MAX_STEP),
+                        coupling=Coupling(trace=True),
+                        output=Output(progress=clock, record=list(SIGNALS)))
     w0 = time.perf_counter()
-    res = simulate(ssp, stop_time=stop, tolerance=tol, max_step=ADAPTIVE_MAX_STEP,
-                   algorithm=algorithm, extrapolation=extrapolation, progress=clock,
-                   record=list(SIGNALS), trace_coupling=True)
+    res = simulate(ssp, settings)
     wall = time.perf_counter() - w0
     acc = np.asarray(res.steps["accepted"], dtype=bool)
     return Run(wall, int(acc.sum()), np.asarray(res.time),
