@@ -73,7 +73,7 @@ def load():
     if "lib" not in _STATE:
         lib, reason = step_kernel.build_library(SOURCE, "adaptive_kernel_abi", ABI,
                                                 "adaptive kernel",
-                                                prelude=controller.c_source())
+                                                prelude=controller.prelude())
         if lib is not None:
             lib.adaptive_kernel_run.argtypes = [ctypes.POINTER(_Prog), c_double]
             lib.adaptive_kernel_run.restype = c_int64

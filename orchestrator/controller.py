@@ -15,9 +15,8 @@ A quantum ``q`` of 0 means none (no component with its own rate).
 """
 
 import ast
-import inspect
 import math
-import sys
+from pathlib import Path
 
 #: The controller's constants: the next step is ``H * clip(SAFETY * E^(-1/p), SHRINK, GROW)``
 #: for an estimated error ``E`` of order ``p`` (docs/orchestrator.md).
@@ -221,11 +220,17 @@ class _C:
         return "\n".join(lines + ["}"])
 
 
+def prelude():
+    """``(key, generate)`` for :func:`orchestrator.step_kernel.build_library`: this module's
+    source (what the C is made from) and :func:`c_source`."""
+    return Path(__file__).read_bytes(), c_source
+
+
 def c_source():
-    """The controller's functions in C (``static``, prefixed ``ctl_``), for the kernel."""
-    module = sys.modules[__name__]
-    tree = ast.parse(inspect.getsource(module))
-    constants = {k: v for k, v in vars(module).items()
+    """The controller's functions in C (``static inline``, prefixed ``ctl_``), for the
+    kernel."""
+    tree = ast.parse(Path(__file__).read_text(encoding="utf-8"))
+    constants = {k: v for k, v in globals().items()
                  if k.isupper() and isinstance(v, (int, float))}
     wanted = {f.__name__ for f in FUNCTIONS}
     fns = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name in wanted]

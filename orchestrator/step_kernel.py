@@ -92,12 +92,15 @@ def _library_path(cc, source=SOURCE, abi=ABI):
 
 
 def _with_prelude(source, prelude):
-    """The file holding ``prelude`` and then ``source`` (``#line`` keeps the compiler's
-    messages on the source's own lines), in the cache, named by its content."""
-    text = f"{prelude}\n#line 1 \"{source.name}\"\n{source.read_text(encoding='utf-8')}"
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    """The file holding the generated C and then ``source`` (``#line`` keeps the compiler's
+    messages on the source's own lines), in the cache, named by what it is made from.
+    ``prelude``: ``(key, generate)``, the bytes the generated C is made from and the function
+    that makes it (called only when the file is not in the cache yet)."""
+    key, generate = prelude
+    digest = hashlib.sha256(key + b"\0" + source.read_bytes()).hexdigest()[:16]
     path = cache_dir() / f"{source.stem}-{digest}.c"
     if not path.is_file():
+        text = f"{generate()}\n#line 1 \"{source.name}\"\n{source.read_text(encoding='utf-8')}"
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=path.stem + "-", suffix=".c.tmp", dir=path.parent)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
@@ -140,8 +143,8 @@ def load():
 def build_library(source, abi_symbol, abi, what="step kernel", prelude=None):
     """``(ctypes.CDLL, None)`` of ``source`` compiled into the cache (once per source, flags
     and platform), or ``(None, reason)``; the library's ``abi_symbol()`` must return ``abi``.
-    ``prelude``: generated C put in front of the source (the program compiled is written
-    into the cache beside the library)."""
+    ``prelude``: ``(key, generate)`` of generated C put in front of the source (the program
+    compiled is written into the cache beside the library, see :func:`_with_prelude`)."""
     if sys.platform == "win32":
         return None, "python (no kernel build on Windows)"
     cc = os.environ.get("CC") or "cc"

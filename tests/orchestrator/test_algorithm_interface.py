@@ -281,7 +281,7 @@ def test_controller_translation_refuses_what_it_cannot_translate(monkeypatch):
 
 def test_adaptive_kernel_is_built_with_the_generated_controller(tmp_path, monkeypatch):
     monkeypatch.setenv("ORCHESTRATOR_CACHE_DIR", str(tmp_path))
-    path = step_kernel._with_prelude(adaptive_kernel.SOURCE, controller.c_source())
+    path = step_kernel._with_prelude(adaptive_kernel.SOURCE, controller.prelude())
     text = path.read_text()
     assert text.startswith(controller.c_source())
     assert "ctl_step_factor(1, E, order)" in text and "ctl_fit_step(" in text
