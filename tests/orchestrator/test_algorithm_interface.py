@@ -289,3 +289,21 @@ def test_adaptive_kernel_is_built_with_the_generated_controller(tmp_path, monkey
     own = adaptive_kernel.SOURCE.read_text()
     for literal in ("0.9", "0.2", "1.1", "1e-9", "H / 4"):
         assert literal not in own.split("*/", 1)[1], literal
+
+
+def test_cli_options_build_the_settings_of_the_keywords():
+    """`run` options and simulate()'s keywords give one Settings object (one path)."""
+    from orchestrator.cli import build_parser, settings_from_args
+    args = build_parser().parse_args([
+        "run", "x.ssp", "--stop-time", "2", "--step", "0.01", "--algorithm", "gauss-seidel",
+        "--extrapolation", "1", "--tolerance", "1e-3", "--max-step", "0.02",
+        "--coupling", "iterative", "--coupling-tolerance", "1e-5", "--max-iterations", "7",
+        "--set", "A.k=2", "--isolate", "B", "--call-timeout", "3", "--out", "runs/x",
+        "--quiet"])
+    got = settings_from_args(args)
+    want = Settings.from_keywords(
+        stop_time=2.0, step=0.01, algorithm="gauss-seidel", extrapolation=1, tolerance=1e-3,
+        max_step=0.02, coupling="iterative", coupling_tolerance=1e-5, max_iterations=7,
+        overrides=["A.k=2"], isolate=["B"], call_timeout=3.0, out_dir="runs/x",
+        progress=False)
+    assert got == want
