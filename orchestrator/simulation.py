@@ -202,6 +202,9 @@ def simulate(ssp_path, settings=None, **keywords):
     SimulationResult
     """
     from .execution import Execution
+    if settings is not None and not isinstance(settings, Settings):
+        raise TypeError(f"simulate()'s second argument is an orchestrator.Settings, not "
+                        f"{settings!r} (give stop_time=, step=, ... as keywords)")
     s = Settings.from_keywords(**keywords) if settings is None else settings.replace(**keywords)
     wall0 = _time.perf_counter()
     with open_ssp(ssp_path, cache=s.output.cache) as pkg:

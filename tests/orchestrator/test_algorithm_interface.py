@@ -181,6 +181,8 @@ def test_bad_settings_refused_before_loading(ssp, monkeypatch):
         simulate(ssp, step=0.01, algorithm="gs")
     with pytest.raises(TypeError, match="'stepsize'"):
         simulate(ssp, stepsize=0.01)
+    with pytest.raises(TypeError, match=r"second argument is an orchestrator.Settings, not 1.0"):
+        simulate(ssp, 1.0, step=0.01)
 
 
 def test_keywords_and_settings_are_one_path(ssp):
