@@ -165,7 +165,7 @@ def execute_run(task: dict, system_data: bytes | None = None) -> dict:
 def _execute_run(task, system_data, crumbs):
     import logging
 
-    from orchestrator import simulate
+    from orchestrator import Settings, simulate
 
     t0 = time.perf_counter()
     row = {"run": task["index"], "key": task["key"], **task["run"]["params"], "status": STATUS_OK,
@@ -176,9 +176,10 @@ def _execute_run(task, system_data, crumbs):
         app = load_application(task["application"])
         plan = app.expand(task["run"])
         row.update({f"pre.{k}": v for k, v in plan.columns.items()})
-        res = simulate(_local_system(task, system_data), progress=False, raise_on_failure=False,
-                       out_dir=task.get("run_dir"), cache=_extraction_cache(),
-                       breadcrumbs=crumbs, **plan.simulate)
+        settings = Settings.from_keywords(**plan.simulate).replace(
+            progress=False, raise_on_failure=False, out_dir=task.get("run_dir"),
+            cache=_extraction_cache(), breadcrumbs=crumbs)
+        res = simulate(_local_system(task, system_data), settings)
         if res.status != "ok":
             f = res.manifest.get("failure") or {}
             row["status"] = STATUS_FAILED
