@@ -21,16 +21,17 @@ from pathlib import Path
 import numpy as np
 from fmpy.fmi2 import fmi2FMUstate
 
-from . import step_kernel
-from .adaptive import GROW, SAFETY, SHRINK, over_limit
+from . import controller, step_kernel
+from .adaptive import over_limit
 from .errors import OrchestratorError, SimulationError
 
-ABI = 1
+ABI = 2
 SOURCE = Path(__file__).with_name("_adaptive_kernel.c")
 K_DONE, K_CHUNK, K_FMI, K_NONFINITE, K_OVER_TOLERANCE = range(5)
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetFMUstate", "fmi2SetFMUstate",
          "fmi2GetInteger", "fmi2GetBoolean")
 NOTES = ("", "over tolerance at min step", "discard")
+NOTE_MIN_STEP = 1
 REC_CAP, ATT_CAP = 4096, 8192
 MAX_SLOTS = 64
 
@@ -54,8 +55,8 @@ class _Prog(ctypes.Structure):
         (_P, "slots"), (_I, "nslots"), (_P, "order Hist"), (_I, "ny k"), (_P, "U"), (_I, "nu"),
         (_P, "src gain offset feeds declared peak floor max_error max_error_time "
              "defect_integral limiting_steps rejections th"), (_I, "nth"), (_P, "states"),
-        (_D, "tol min_step max_step t1 eps safety shrink grow"),
-        (_I, "ladder over_limit has_cap"), (_D, "t H cap"),
+        (_D, "tol min_step max_step t1 eps"),
+        (_I, "over_limit"), (_D, "t H cap"),
         (_I, "over_run over_tolerance discard_retries n_done"), (_P, "rec_t rec_y rec_z"),
         (_I, "nz rec_cap n_rec"), (_P, "att_t att_H att_E att_acc att_lim att_note"),
         (_I, "att_cap n_att"), (_P, "tr_U tr_d d err work zbuf"),
@@ -71,7 +72,8 @@ def load():
         return None, f"python ({step_kernel.ENV}=python)"
     if "lib" not in _STATE:
         lib, reason = step_kernel.build_library(SOURCE, "adaptive_kernel_abi", ABI,
-                                                "adaptive kernel")
+                                                "adaptive kernel",
+                                                prelude=controller.prelude())
         if lib is not None:
             lib.adaptive_kernel_run.argtypes = [ctypes.POINTER(_Prog), c_double]
             lib.adaptive_kernel_run.restype = c_int64
@@ -123,13 +125,12 @@ class KernelRun:
 
         n = len(m.slots)
         self.slots = (_Slot * n)()
-        z_off, self.zpos = 0, {}
+        z_off = 0
         for ci, s in enumerate(m.slots):
             inst = s.inst
             zi = [v for v in s.zvars if v.type != "Boolean"]
             zb = [v for v in s.zvars if v.type == "Boolean"]
-            for j, v in enumerate(zi + zb):
-                self.zpos[(ci, v.name)] = z_off + j
+            assert all(m.zpos[(ci, v.name)] == z_off + j for j, v in enumerate(zi + zb))
             zi_vr = arr([v.valueReference for v in zi], np.uint32)
             zb_vr = arr([v.valueReference for v in zb], np.uint32)
             fresh = arr(s.lo + s.fresh_at, np.int64)
@@ -172,8 +173,8 @@ class KernelRun:
             *(c[k].ctypes.data for k in ("max_error", "max_error_time", "defect_integral",
                                          "limiting_steps", "rejections")),
             self.th.ctypes.data, 0, ctypes.addressof(self.states),
-            a.tolerance, a.min_step, a.max_step, 0.0, m.EPS, SAFETY, SHRINK, GROW,
-            m.LADDER, over_limit(a, m.k, n), 0, 0.0, a.initial_step, 0.0, 0, 0, 0, m.n_done,
+            a.tolerance, a.min_step, a.max_step, 0.0, m.EPS,
+            over_limit(a, m.k, n), 0.0, a.initial_step, 0.0, 0, 0, 0, m.n_done,
             self.rec_t.ctypes.data, self.rec_y.ctypes.data, self.rec_z.ctypes.data,
             self.nz, REC_CAP, 0, *(self.att[k].ctypes.data for k in (
                 "t", "H", "E", "acc", "lim", "note")), ATT_CAP, 0,
@@ -212,19 +213,14 @@ class KernelRun:
         m._free()
 
     def _collect(self):
-        """Move the chunk's samples, attempts and trace into the master's lists."""
+        """The chunk's accepted points and rollbacks to the master's observer (in the order
+        they happened), its attempts and trace into the master's lists."""
         m, p = self.m, self.prog
         n, na = p.n_rec, p.n_att
-        m.times.extend(self.rec_t[:n].tolist())
-        m.rows.extend(self.rec_y[:n].copy())
-        if any(i is None for i in m.rec_y):
-            cols = [self.zpos.get((ci, v.name)) if i is None else None
-                    for i, (ci, v) in zip(m.rec_y, m.recorded, strict=True)]
-            z = self.rec_z[:n]
-            m.zrows.extend([[0 if j is None else row[j] for j in cols] for row in z.tolist()])
         a = self.att
         names = [s.inst.name for s in m.slots]
         acc_rows = []
+        r0 = 0          # the chunk's accepted points reported so far
         for j in range(na):
             lim = int(a["lim"][j])
             label = m.labels[lim] if lim >= 0 else "" if lim == -1 else names[-2 - lim]
@@ -233,6 +229,15 @@ class KernelRun:
                                    accepted, label, 0, NOTES[int(a["note"][j])]))
             if accepted:
                 acc_rows.append(j)
+            elif a["note"][j] != NOTE_MIN_STEP:     # rejected or discarded: rolled back
+                r1 = len(acc_rows)
+                if r1 > r0:
+                    self._report(r0, r1)
+                r0 = r1
+                m.observer.rolled_back(float(a["t"][j]), float(a["H"][j]),
+                                       label if lim >= -1 else "discard")
+        if n > r0:
+            self._report(r0, n)
         if m._trace is not None:
             U, d = self.tr
             for r, j in enumerate(acc_rows):
@@ -244,8 +249,13 @@ class KernelRun:
         m.discard_retries, m.over_tolerance = p.discard_retries, p.over_tolerance
         if n and self.nz:
             last = self.rec_z[n - 1]
-            for (ci, name), j in self.zpos.items():
+            for (ci, name), j in m.zpos.items():
                 m.zval[(ci, name)] = last[j]
+            m.Zrow[:self.nz] = last[:self.nz]
+
+    def _report(self, r0, r1):
+        """The chunk's accepted points r0..r1 to the master's observer."""
+        self.m.observer.samples(self.rec_t[r0:r1], self.rec_y[r0:r1], self.rec_z[r0:r1])
 
     def _raise(self, code):
         m, p = self.m, self.prog

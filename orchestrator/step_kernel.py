@@ -3,7 +3,7 @@
 With native FMUs the Python of :meth:`Master.step <orchestrator.algorithms.Master.step>` (the
 ctypes calls, the dot product, the checks) costs several times the FMUs themselves. The kernel
 (``_step_kernel.c``, plain C, no Python API) runs exactly the operations of ``Master.step`` and
-of :meth:`Recorder.record <orchestrator.observers.Recorder.record>` for ``n0 <= n < n1``; the
+of :meth:`Recorder.sample <orchestrator.observers.Recorder.sample>` for ``n0 <= n < n1``; the
 caller keeps the chunks short (progress, SIGINT/SIGTERM between chunks). The Python loop stays
 the reference and the fallback:
 
@@ -91,6 +91,24 @@ def _library_path(cc, source=SOURCE, abi=ABI):
     return cache_dir() / f"{source.stem.lstrip('_')}-{key.hexdigest()[:16]}{ext}"
 
 
+def _with_prelude(source, prelude):
+    """The file holding the generated C and then ``source`` (``#line`` keeps the compiler's
+    messages on the source's own lines), in the cache, named by what it is made from.
+    ``prelude``: ``(key, generate)``, the bytes the generated C is made from and the function
+    that makes it (called only when the file is not in the cache yet)."""
+    key, generate = prelude
+    digest = hashlib.sha256(key + b"\0" + source.read_bytes()).hexdigest()[:16]
+    path = cache_dir() / f"{source.stem}-{digest}.c"
+    if not path.is_file():
+        text = f"{generate()}\n#line 1 \"{source.name}\"\n{source.read_text(encoding='utf-8')}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=path.stem + "-", suffix=".c.tmp", dir=path.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)       # atomic: a parallel first use sees all of it or none
+    return path
+
+
 def _compile(cc, target, source=SOURCE):
     """Compile ``source`` into ``target`` (atomic: parallel first uses cannot see half a
     file)."""
@@ -122,15 +140,19 @@ def load():
     return _STATE["lib"], _STATE["reason"]
 
 
-def build_library(source, abi_symbol, abi, what="step kernel"):
+def build_library(source, abi_symbol, abi, what="step kernel", prelude=None):
     """``(ctypes.CDLL, None)`` of ``source`` compiled into the cache (once per source, flags
-    and platform), or ``(None, reason)``; the library's ``abi_symbol()`` must return ``abi``."""
+    and platform), or ``(None, reason)``; the library's ``abi_symbol()`` must return ``abi``.
+    ``prelude``: ``(key, generate)`` of generated C put in front of the source (the program
+    compiled is written into the cache beside the library, see :func:`_with_prelude`)."""
     if sys.platform == "win32":
         return None, "python (no kernel build on Windows)"
     cc = os.environ.get("CC") or "cc"
     if not source.is_file():
         return None, f"python (kernel source {source.name} not installed)"
     try:
+        if prelude is not None:
+            source = _with_prelude(source, prelude)
         path = _library_path(cc, source, abi)
         if not path.is_file():
             if shutil.which(cc) is None:
@@ -357,8 +379,8 @@ class KernelRunner:
     initialisation read and recorded as row 0).
 
     :meth:`run` has the effect of ``master.step(n, t0 + n * h, h)`` followed by
-    ``recorder.record(n + 1, n + 1)`` for each step: same failures (raised by the master's
-    own Python code), same recorded rows.
+    ``recorder.sample(t, master.current_row(n + 1), master.Z)`` for each step: same failures
+    (raised by the master's own Python code), same recorded rows.
     """
 
     def __init__(self, lib, master, recorder, t0, h, crumbs=None):
@@ -415,7 +437,7 @@ class KernelRunner:
             if code in (RUN_DIRTY, RUN_RESUME):
                 first = self.errors[res.err][1] if code == RUN_RESUME else 0
                 m.step(n, t, h, first=first)     # numpy's dense product spreads the NaN
-                rec.record(n + 1, n + 1)
+                rec.sample(None, m.current_row(n + 1), m.Z)
                 n += 1
                 continue
             self._raise(code, t)
