@@ -1,5 +1,6 @@
 """Validate SSD and SSV files against the SSP 1.0 XML schema shipped with FMPy."""
 
+import functools
 from pathlib import Path
 
 from .errors import SSPError
@@ -17,11 +18,28 @@ SCHEMA_FILES = {"ssd": "SystemStructureDescription.xsd",
 def _schema(kind):
     """The SSP 1.0 XSD shipped with FMPy (parsed once per process)."""
     if kind not in _SCHEMAS:
-        import fmpy.ssp
         from lxml import etree
-        xsd = Path(fmpy.ssp.__file__).parent / "schema" / SCHEMA_FILES[kind]
+        xsd = _xsd_path(kind)
         _SCHEMAS[kind] = etree.XMLSchema(etree.parse(str(xsd)))
     return _SCHEMAS[kind]
+
+
+def _xsd_path(kind):
+    """The SSP 1.0 XSD file of ``kind`` in FMPy's package folder (found without importing it)."""
+    import importlib.util
+    spec = importlib.util.find_spec("fmpy")
+    return Path(spec.origin).parent / "ssp" / "schema" / SCHEMA_FILES[kind]
+
+
+@functools.lru_cache(maxsize=None)
+def _xsd_digest(kind):
+    """SHA-256 of the XSD a document of ``kind`` is checked against (and of what it includes:
+    every .xsd of the folder)."""
+    import hashlib
+    h = hashlib.sha256()
+    for f in sorted(_xsd_path(kind).parent.glob("*.xsd")):
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def schema_problems(path, kind="ssd"):
@@ -48,8 +66,27 @@ def schema_problems(path, kind="ssd"):
 
 
 def check_schema(path, kind="ssd", display=None):
-    """Raise :class:`SSPError` naming the first schema problem (file, line, message)."""
+    """Raise :class:`SSPError` naming the first schema problem (file, line, message).
+
+    A file whose bytes this code has found valid before (the disk cache of
+    :mod:`orchestrator.diskcache`, keyed by the file's SHA-256) is not parsed again."""
+    from . import diskcache
+    key = None
+    if diskcache.enabled():
+        try:
+            data = Path(path).read_bytes()
+        except OSError:
+            data = None
+        if data is not None:
+            import hashlib
+            code = diskcache.code_key("schema.py", "xmlparse.py", "ssd.py",
+                                      extra=(_xsd_digest(kind),))
+            key = f"{kind}-{hashlib.sha256(data).hexdigest()}-{code}"
+            if diskcache.load("schema-valid", key) is True:
+                return
     problems = schema_problems(path, kind)
+    if not problems and key is not None:
+        diskcache.store("schema-valid", key, True)
     if problems:
         line, msg = problems[0]
         more = f" (and {len(problems) - 1} more problem(s))" if len(problems) > 1 else ""

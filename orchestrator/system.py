@@ -238,6 +238,20 @@ def read_fmu(path, name, display=None):
     return md
 
 
+def read_fmu_cached(path, sha256, name, display=None):
+    """:func:`read_fmu` of the FMU whose file has SHA-256 ``sha256``, answered from the disk
+    cache (:mod:`orchestrator.diskcache`) when this code has read and accepted that file
+    before: the checks and the model description depend on the file's bytes alone."""
+    from . import diskcache
+    code = diskcache.code_key("system.py", "loader.py", "archive.py", extra=(fmpy.__version__,))
+    key = f"{sha256}-{code}"
+    md = diskcache.load("model-description", key)
+    if md is None:
+        md = read_fmu(path, name, display=display)
+        diskcache.store("model-description", key, md)
+    return md
+
+
 # --------------------------------------------------------------------------- Model Exchange
 
 # FMI 3.0 variable types a Model Exchange component exchanges, as the FMI 2.0 types the master
@@ -420,9 +434,10 @@ def load_system(ssd, package, parameter_set=None, overrides=None):
             raise SSPError(f"FMU resource {sc.source!r} of component '{sc.name}' not found",
                            file=ssd.path, line=sc.line, element=f"Component '{sc.name}'",
                            component=sc.name)
-        md = read_fmu(path, sc.name, display=package.display(path))
+        sha256 = sha256_file(path)
+        md = read_fmu_cached(path, sha256, sc.name, display=package.display(path))
         variables = {v.name: Variable(v) for v in md.modelVariables}
-        comps.append(ComponentModel(sc.name, i, path, sha256_file(path), md, variables,
+        comps.append(ComponentModel(sc.name, i, path, sha256, md, variables,
                                     _feedthrough(md)))
         for con in sc.connectors.values():
             where = f"Connector '{sc.name}.{con.name}'"
@@ -571,20 +586,23 @@ def _apply_checked(params, comps, units, qualified, value, unit, source, where):
     params[qualified] = AppliedParameter(comp.name, var.name, v, source)
 
 
-def _binding_values(binding, package, ssd, where):
-    """(values, units, source label, file) of a ParameterBinding."""
+def _binding_values(binding, package, ssd, where, read):
+    """(values, units, source label, file) of a ParameterBinding; ``read``: {path: the
+    ParameterSet read}, so that a file bound by several components is parsed once."""
     if binding.inline is not None:
         return binding.inline, {}, f"ssd:{where}", ssd.path
     path = package.resolve(binding.source, element=where, line=binding.line)
-    ps = read_ssv(path, display=package.display(path), validate=True)
+    if path not in read:
+        read[path] = read_ssv(path, display=package.display(path), validate=True)
+    ps = read[path]
     return ps.parameters, ps.units, f"ssd:{binding.source}", path
 
 
 def _collect_parameters(ssd, package, comps, units, parameter_set, overrides):
-    params = {}
+    params, read = {}, {}
     for sc in ssd.components.values():
         for b in sc.parameter_bindings:
-            values, u2, label, src = _binding_values(b, package, ssd, b.element)
+            values, u2, label, src = _binding_values(b, package, ssd, b.element, read)
             reg = {**units, **u2}
             for p in values:
                 name = p.name[len(b.prefix):] if b.prefix and p.name.startswith(b.prefix) \
@@ -592,7 +610,7 @@ def _collect_parameters(ssd, package, comps, units, parameter_set, overrides):
                 _apply(params, comps, reg, f"{sc.name}.{name}", p.value, p.unit, label,
                        f"{label}, parameter '{p.name}'", src, p.line)
     for b in ssd.parameter_bindings:
-        values, u2, label, src = _binding_values(b, package, ssd, b.element)
+        values, u2, label, src = _binding_values(b, package, ssd, b.element, read)
         reg = {**units, **u2}
         for p in values:
             name = p.name[len(b.prefix):] if b.prefix and p.name.startswith(b.prefix) else p.name
