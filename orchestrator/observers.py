@@ -8,7 +8,6 @@ and ``manifest.json`` (hashes, parameters, settings, versions, status, failure d
 import functools
 import json
 import re
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -194,17 +193,43 @@ def write_mat(path, time, names, data):
     return matfile.write(path, columns, {"variable_names": list(names), "matlab_names": mnames})
 
 
+_PACKAGES = ("newt-cosim", "fmpy", "numpy", "scipy", "pythonfmu", "defusedxml")
+
+
 @functools.lru_cache(maxsize=1)
 def _package_versions() -> tuple:
+    """The versions, from the disk cache when the folders of ``sys.path`` are as when they
+    were looked up (installing or removing a package changes its folder's mtime)."""
+    import sys
+
+    from . import diskcache
+    key = None
+    if diskcache.enabled():
+        import hashlib
+        import os
+        h = hashlib.sha256(repr((_PACKAGES, sys.version)).encode())
+        for p in sys.path:
+            try:
+                h.update(f"{p}\0{os.stat(p or '.').st_mtime_ns}\0".encode())
+            except OSError:
+                h.update(f"{p}\0-\0".encode())
+        key = h.hexdigest()
+        cached = diskcache.load("package-versions", key)
+        if isinstance(cached, tuple):
+            return cached
+    from importlib import metadata
     out = {}
-    for pkg in ("newt-cosim", "fmpy", "numpy", "scipy", "pythonfmu", "defusedxml"):
+    for pkg in _PACKAGES:
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             pass
     import platform
     out["python"] = platform.python_version()
-    return tuple(out.items())
+    found = tuple(out.items())
+    if key is not None:
+        diskcache.store("package-versions", key, found)
+    return found
 
 
 def package_versions():

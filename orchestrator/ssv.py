@@ -2,7 +2,6 @@
 
 import dataclasses
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 from .errors import SSPError
 from .schema import check_schema
@@ -92,6 +91,7 @@ def write_ssv(path, parameters, name=None, units=None):
     units : mapping name -> UnitDef, optional
         Unit definitions written into ``ssc:Units``.
     """
+    from xml.sax.saxutils import quoteattr  # imports urllib, http, email: writers only
     path = Path(path)
     items = []
     if isinstance(parameters, dict):
