@@ -14,6 +14,8 @@ bindings; the CSV written by hand).
 ``python -m newt_cosim.bench.whole [--ssp SSP] [--step H] [--pairs N] [--before DIR]``;
 ``--before DIR`` adds a third process, ``python -m orchestrator run`` from another checkout
 (e.g. the previous commit, ``git archive``-d into DIR), paired with the same alternation.
+Before measuring, the bytecode of each orchestrator package measured is compiled
+(:func:`compile_bytecode`), as an installed package's is.
 """
 
 from __future__ import annotations
@@ -103,8 +105,20 @@ def wall(argv, cwd, env):
     return time.perf_counter() - t0
 
 
+def compile_bytecode(*packages):
+    """Compile the packages' bytecode, as ``pip install`` does for an installed package (and
+    as libcosimpy's is): an editable checkout under ``PYTHONDONTWRITEBYTECODE=1`` would
+    otherwise compile every module from source in every process."""
+    import compileall
+    for p in packages:
+        compileall.compile_dir(str(p), quiet=1)
+
+
 def measure(ssp, h, pairs, before=None):
     """name -> list of walls (s), the runners alternating in order, reversed every round."""
+    import orchestrator
+    compile_bytecode(Path(orchestrator.__file__).parent,
+                     *([Path(before) / "orchestrator"] if before is not None else []))
     with tempfile.TemporaryDirectory(prefix="newt_whole_") as d:
         cmds = commands(ssp, h, Path(d), before)
         for argv, cwd, env in cmds.values():      # warm-up: page cache, compiled kernels
