@@ -169,7 +169,6 @@ def run_from_args(args, default_ssp=None):
     record = args.record
     if record == ["all"]:
         record = "all"
-    cache = _shared_cache()
     try:
         from .simulation import simulate
         res = simulate(ssp, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
@@ -181,13 +180,10 @@ def run_from_args(args, default_ssp=None):
                        isolate=getattr(args, "isolate", None) or None,
                        call_timeout=getattr(args, "call_timeout", None),
                        integrator_tolerance=getattr(args, "integrator_tolerance", None),
-                       breadcrumbs=getattr(args, "breadcrumbs", None), cache=cache,
+                       breadcrumbs=getattr(args, "breadcrumbs", None),
                        **adaptive_kwargs(args))
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - one line, not a trace
         return report(exc)
-    finally:
-        if cache is not None:
-            cache.close()
     if not args.quiet:
         m = res.manifest
         where = f" -> {args.out}" if args.out else ""
@@ -201,19 +197,6 @@ def run_from_args(args, default_ssp=None):
         print(f"ok: {m['steps_completed']} steps{extra}, {len(res.names)} variables, "
               f"{m['wall_time_s']:.3g} s{where}")
     return 0
-
-
-def _shared_cache():
-    """The extraction cache a CLI run leases the SSP and FMU folders from: the per-user disk
-    cache (:class:`~orchestrator.diskcache.SharedExtractionCache`), or None (temporary
-    folders) when it is disabled or unusable."""
-    from . import diskcache
-    if not diskcache.enabled():
-        return None
-    try:
-        return diskcache.SharedExtractionCache()
-    except (OSError, OrchestratorError):
-        return None
 
 
 def _check(args):

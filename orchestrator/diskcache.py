@@ -44,12 +44,14 @@ try:
 except ImportError:        # Windows: no shared extraction cache
     fcntl = None
 
-__all__ = ["cache_dir", "enabled", "code_key", "load", "store", "SharedExtractionCache"]
+__all__ = ["cache_dir", "enabled", "code_key", "load", "store", "SharedExtractionCache",
+           "process_cache"]
 
 ENV = "ORCHESTRATOR_CACHE"
 _HERE = Path(__file__).parent
 _CODE_KEYS = {}
 _ROOT_OK = {}
+_PROCESS = {}
 
 
 def cache_dir():
@@ -149,6 +151,7 @@ class SharedExtractionCache:
     """
 
     MAX_COPIES = 64
+    MAX_FOLDERS = 256
 
     def __init__(self, root=None):
         base = Path(root) if root is not None else _root()
@@ -186,9 +189,11 @@ class SharedExtractionCache:
                 else:
                     self._extract(archive, folder, display, limits)
                     self.extractions += 1
+                    self._prune()
             except BaseException:
                 lock.close()
                 raise
+            os.utime(lock.fileno())           # last use, for pruning
             self._leased[folder] = lock
             return folder
         raise OrchestratorError(f"more than {self.MAX_COPIES} leases of one archive",
@@ -217,6 +222,21 @@ class SharedExtractionCache:
         tmp = self._snap_path(folder).with_suffix(".tmp")
         tmp.write_text(json.dumps(_snapshot(folder)), encoding="utf-8")
         os.replace(tmp, self._snap_path(folder))
+
+    def _prune(self):
+        """Delete the least recently used folders beyond :attr:`MAX_FOLDERS` (those not
+        leased), so that the cache of many rebuilt FMUs does not grow without bound."""
+        locks = sorted(self.root.glob("*.lock"), key=lambda p: p.stat().st_mtime_ns)
+        for path in locks[:max(0, len(locks) - self.MAX_FOLDERS)]:
+            try:
+                with open(path, "a+b") as lock:
+                    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    folder = Path(str(path)[:-len(".lock")])
+                    self._snap_path(folder).unlink(missing_ok=True)
+                    shutil.rmtree(folder, ignore_errors=True)
+                    path.unlink(missing_ok=True)
+            except OSError:
+                continue                      # leased, or gone already
 
     def release(self, folder, reuse=True):
         """Give a leased folder back: kept for the next run only if ``reuse`` and its files
@@ -248,3 +268,19 @@ class SharedExtractionCache:
     def __repr__(self):
         return (f"SharedExtractionCache({str(self.root)!r}, extractions={self.extractions}, "
                 f"reuses={self.reuses})")
+
+
+def process_cache():
+    """The :class:`SharedExtractionCache` of this process (one per cache folder), or None when
+    the cache is disabled or unusable: what a run leases its folders from when the caller
+    gives no cache. It holds no lease between runs; the locks of a run left in an FMU call
+    end with the process."""
+    if not enabled() or fcntl is None:
+        return None
+    key = str(cache_dir())
+    if key not in _PROCESS:
+        try:
+            _PROCESS[key] = SharedExtractionCache()
+        except (OSError, OrchestratorError):
+            return None
+    return _PROCESS[key]

@@ -19,6 +19,7 @@ from .adaptive import (
 from .algorithms import Master
 from .bonds import ssd_bonds
 from .breadcrumbs import Breadcrumbs
+from .diskcache import process_cache
 from .errors import (
     ComponentTerminated,
     OrchestratorError,
@@ -180,7 +181,9 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
         annotation and a fixed-step FMU's own step (which it must then equal).
     cache : orchestrator.cache.ExtractionCache, optional
         Reuse the SSP's and FMUs' extracted folders across runs in this process (sweeps);
-        results are identical, only extraction is skipped. Default: extract per run.
+        results are identical, only extraction is skipped. Default: the per-user disk cache
+        shared by processes (:func:`orchestrator.diskcache.process_cache`; temporary folders
+        per run with ``ORCHESTRATOR_CACHE=off``).
     tolerance : float, optional
         Relative tolerance of the estimated local coupling error of every connected input:
         variable macro steps in ``[min_step, max_step]`` (``step`` is then the first one),
@@ -219,6 +222,8 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
     SimulationResult
     """
     wall0 = _time.perf_counter()
+    if cache is None:
+        cache = process_cache()
     with open_ssp(ssp_path, cache=cache) as pkg:
         ssd, system = _open_system(pkg, parameter_set, overrides)
         isolated = resolve_isolation(system, isolate, call_timeout)
