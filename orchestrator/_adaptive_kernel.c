@@ -14,7 +14,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#define ADAPTIVE_KERNEL_ABI 1
+#define ADAPTIVE_KERNEL_ABI 2
 #define MAXN 4              /* nodes of a mean weight: k + 2, extrapolation order k <= 2 */
 #define ATTEMPT_MARGIN 128  /* attempts one step may take (rejections, discards) at most */
 
@@ -79,6 +79,7 @@ typedef struct {
     int *zbuf;              /* the largest zi_n + zb_n */
     int64_t f_slot, f_call, f_status, f_conn;  /* the failure, if any */
     double f_time, f_E;
+    const volatile int64_t *stop;  /* nonzero: a signal asked the run to stop (NULL: none) */
 } Prog;
 
 enum { K_DONE = 0, K_CHUNK = 1, K_FMI = 2, K_NONFINITE = 3, K_OVER_TOLERANCE = 4 };
@@ -343,7 +344,8 @@ int64_t adaptive_kernel_run(Prog *p, double t_end)
     double t1 = p->t1, tiny = p->eps * dmax(1.0, fabs(t1));
     p->n_rec = p->n_att = 0;
     while (p->t < t1 - tiny) {
-        if (p->t >= t_end || p->n_rec >= p->rec_cap || p->n_att > p->att_cap - ATTEMPT_MARGIN)
+        if (p->t >= t_end || p->n_rec >= p->rec_cap || p->n_att > p->att_cap - ATTEMPT_MARGIN
+            || (p->stop && *p->stop))   /* the caller sees the signal between macro steps */
             return K_CHUNK;
         double t = p->t, H = fit(p, t, p->H), E = 0.0, fac = 1.0;
         int64_t code = save(p), i = -1;

@@ -25,7 +25,7 @@ from . import step_kernel
 from .adaptive import GROW, SAFETY, SHRINK, over_limit
 from .errors import OrchestratorError, SimulationError
 
-ABI = 1
+ABI = 2
 SOURCE = Path(__file__).with_name("_adaptive_kernel.c")
 K_DONE, K_CHUNK, K_FMI, K_NONFINITE, K_OVER_TOLERANCE = range(5)
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetFMUstate", "fmi2SetFMUstate",
@@ -59,7 +59,7 @@ class _Prog(ctypes.Structure):
         (_I, "over_run over_tolerance discard_retries n_done"), (_P, "rec_t rec_y rec_z"),
         (_I, "nz rec_cap n_rec"), (_P, "att_t att_H att_E att_acc att_lim att_note"),
         (_I, "att_cap n_att"), (_P, "tr_U tr_d d err work zbuf"),
-        (_I, "f_slot f_call f_status f_conn"), (_D, "f_time f_E")])
+        (_I, "f_slot f_call f_status f_conn"), (_D, "f_time f_E"), (_P, "stop")])
 
 
 _STATE = {}
@@ -192,6 +192,8 @@ class KernelRun:
         p.nth = len(th)
         span = t1 - t0
         next_tick = 0.01
+        flag = getattr(stop, "flag", None)       # set by the signal handler: the kernel
+        p.stop = ctypes.addressof(flag) if flag is not None else None   # ends its chunk
         try:
             while True:
                 stop.check(p.t)

@@ -23,6 +23,7 @@ itself is unchanged: ctypes releases the GIL during every FMI call and step-kern
 the supervisor wakes ``POLL`` times a second at most, taking the GIL for microseconds.
 """
 
+import ctypes
 import logging
 import signal
 import threading
@@ -40,13 +41,16 @@ GRACE = 0.5            # s a signalled run has to stop by itself before it is ab
 
 
 class Stop:
-    """Signal flag set by SIGINT/SIGTERM during a run (checked between phases and steps)."""
+    """Signal flag set by SIGINT/SIGTERM during a run (checked between phases and steps);
+    ``flag``: the same as a C word, which a stepping kernel reads between macro steps."""
 
     def __init__(self):
         self.signal = None
+        self.flag = ctypes.c_int64(0)
 
     def __call__(self, signum, frame):
         self.signal = signal.Signals(signum).name
+        self.flag.value = 1
 
     def check(self, t):
         if self.signal:

@@ -127,3 +127,39 @@ def test_without_a_compiler_the_python_loop_runs(monkeypatch, ssp, tmp_path):
     res = simulate(ssp, tolerance=1e-3, max_step=0.02, progress=False)
     assert res.status == "ok"
     assert "no C compiler" in res.manifest["adaptive"]["kernel"]
+
+
+def test_a_signal_during_a_kernel_chunk_ends_it_at_the_next_macro_step(monkeypatch, ssp):
+    """The signal handler's flag is read by the kernel between macro steps: a signal that
+    arrives while a chunk (up to 1 % of the run, or 4096 steps) is under way ends the chunk
+    at the next step, not at its end. Here the 'signal' arrives just as the kernel's first
+    chunk starts: with the flag the run stops with no step done; without it (the signal seen
+    only by the Python check after the chunk) the first chunk runs its steps."""
+    import sys
+
+    from orchestrator import SimulationInterrupted, supervisor
+
+    def stop_class(set_flag):
+        class SignalAsTheChunkStarts(supervisor.Stop):
+            kernel_checks = 0
+
+            def check(self, t):
+                if sys._getframe(1).f_globals.get("__name__") == adaptive_kernel.__name__:
+                    self.kernel_checks += 1
+                    if self.kernel_checks == 1 and set_flag:
+                        self.flag.value = 1      # the handler's C word, as in __call__
+                    elif self.kernel_checks == 2:
+                        self.signal = "SIGTERM"
+                super().check(t)
+        return SignalAsTheChunkStarts
+
+    monkeypatch.setattr(adaptive_kernel, "_STATE", {})
+    rows = {}
+    for set_flag in (False, True):
+        monkeypatch.setattr(supervisor, "Stop", stop_class(set_flag))
+        with pytest.raises(SimulationInterrupted, match="interrupted by SIGTERM") as info:
+            simulate(ssp, tolerance=1e-3, max_step=0.02, progress=False)
+        res = info.value.result
+        assert res.manifest["adaptive"]["kernel"] == "c"
+        rows[set_flag] = len(res.time)
+    assert rows[False] > 2 and rows[True] <= 1, rows

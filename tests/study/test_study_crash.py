@@ -1,8 +1,7 @@
 """A study whose runs take their worker process down (in-process FMUs, no isolation).
 
-The crash double (``tests/doubles/inproc_crash``) segfaults or aborts in fmi2DoStep at
-t = 0.5 s, in some runs of a sweep over its ``mode`` (exit() in a Dask worker under pytest
-did not finish: not covered here). Each such row is
+The crash double (``tests/doubles/inproc_crash``) segfaults, aborts or calls exit(3) in
+fmi2DoStep at t = 0.5 s, in some runs of a sweep over its ``mode``. Each such row is
 ``crashed`` and names the cause from the run's crash record (component, FMI call, time,
 signal), not Dask's ``KilledWorker`` text alone; the crashing runs are attempted once each
 (the FMU counts its strikes in a file), and the healthy runs all finish.
@@ -25,7 +24,7 @@ def test_crashing_runs_name_their_cause_and_are_not_retried(tmp_path, crash_fmu,
         "study": {"name": "crashes", "application": "generic", "system": str(ssp),
                   "kpis": ["max(F.y)"]},
         "simulation": {"stop_time": 1.0, "step": 0.01},
-        "parameters": {"F.mode": [0, 1, 2], "A.fail_time": [10.0, 20.0]}})
+        "parameters": {"F.mode": [0, 1, 2, 3], "A.fail_time": [10.0, 20.0]}})
     cluster = study.dispatch.local_cluster(2)
     try:
         with Client(cluster) as c:
@@ -34,8 +33,9 @@ def test_crashing_runs_name_their_cause_and_are_not_retried(tmp_path, crash_fmu,
         cluster.close()
     where = "in fmi2DoStep of component 'F' at t=0.5 (stepping)"
     cause = {1: "the worker process died of SIGSEGV (Segmentation fault) ",
-             2: "the worker process died of SIGABRT (Aborted) "}
-    assert len(res.rows) == 6
+             2: "the worker process died of SIGABRT (Aborted) ",
+             3: "the worker process ended without a fatal signal (exit() or SIGKILL) "}
+    assert len(res.rows) == 8
     for r in res.rows:
         mode = int(r["F.mode"])
         if mode == 0:
@@ -47,7 +47,7 @@ def test_crashing_runs_name_their_cause_and_are_not_retried(tmp_path, crash_fmu,
             assert r["error"].startswith(cause[mode] + where), r["error"]
             assert math.isnan(r["max(F.y)"])
     lines = strikes.read_text().splitlines()
-    assert sorted(lines) == sorted(f"F mode {m} in fmi2DoStep at t=0.5" for m in (1, 2) * 2)
+    assert sorted(lines) == sorted(f"F mode {m} in fmi2DoStep at t=0.5" for m in (1, 2, 3) * 2)
     assert not (tmp_path / "out" / ".crashes").exists()     # every record read and removed
 
 
