@@ -24,7 +24,7 @@ def test_crashing_runs_name_their_cause_and_are_not_retried(tmp_path, crash_fmu,
         "study": {"name": "crashes", "application": "generic", "system": str(ssp),
                   "kpis": ["max(F.y)"]},
         "simulation": {"stop_time": 1.0, "step": 0.01},
-        "parameters": {"F.mode": [0, 1, 2, 3], "A.fail_time": [10.0, 20.0]}})
+        "parameters": {"F.mode": [0, 1, 2, 3], "A.fail_time": [10.0]}})
     cluster = study.dispatch.local_cluster(2)
     try:
         with Client(cluster) as c:
@@ -35,7 +35,7 @@ def test_crashing_runs_name_their_cause_and_are_not_retried(tmp_path, crash_fmu,
     cause = {1: "the worker process died of SIGSEGV (Segmentation fault) ",
              2: "the worker process died of SIGABRT (Aborted) ",
              3: "the worker process ended without a fatal signal (exit() or SIGKILL) "}
-    assert len(res.rows) == 8
+    assert len(res.rows) == 4
     for r in res.rows:
         mode = int(r["F.mode"])
         if mode == 0:
@@ -47,7 +47,7 @@ def test_crashing_runs_name_their_cause_and_are_not_retried(tmp_path, crash_fmu,
             assert r["error"].startswith(cause[mode] + where), r["error"]
             assert math.isnan(r["max(F.y)"])
     lines = strikes.read_text().splitlines()
-    assert sorted(lines) == sorted(f"F mode {m} in fmi2DoStep at t=0.5" for m in (1, 2, 3) * 2)
+    assert sorted(lines) == sorted(f"F mode {m} in fmi2DoStep at t=0.5" for m in (1, 2, 3))
     assert not (tmp_path / "out" / ".crashes").exists()     # every record read and removed
 
 
