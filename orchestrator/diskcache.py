@@ -180,6 +180,8 @@ class SharedExtractionCache:
             lock = open(f"{folder}.lock", "a+b")
             try:
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                if os.fstat(lock.fileno()).st_ino != os.stat(f"{folder}.lock").st_ino:
+                    raise OSError("lock file pruned meanwhile")
             except OSError:
                 lock.close()
                 continue                      # leased by another run: the next copy
