@@ -60,7 +60,7 @@ class _Prog(ctypes.Structure):
         (_I, "over_run over_tolerance discard_retries n_done"), (_P, "rec_t rec_y rec_z"),
         (_I, "nz rec_cap n_rec"), (_P, "att_t att_H att_E att_acc att_lim att_note"),
         (_I, "att_cap n_att"), (_P, "tr_U tr_d d err work zbuf"),
-        (_I, "f_slot f_call f_status f_conn"), (_D, "f_time f_E")])
+        (_I, "f_slot f_call f_status f_conn"), (_D, "f_time f_E"), (_P, "stop")])
 
 
 _STATE = {}
@@ -193,6 +193,8 @@ class KernelRun:
         p.nth = len(th)
         span = t1 - t0
         next_tick = 0.01
+        flag = getattr(stop, "flag", None)       # set by the signal handler: the kernel
+        p.stop = ctypes.addressof(flag) if flag is not None else None   # ends its chunk
         try:
             while True:
                 stop.check(p.t)

@@ -150,7 +150,8 @@ class Output:
     ``raise_on_failure``: raise the run's error (result attached) or return the result with
     status 'failed'; ``breadcrumbs``: file saying what the run is doing
     (:mod:`orchestrator.breadcrumbs`); ``cache``: an :class:`~orchestrator.cache.
-    ExtractionCache` reused across runs; ``observers``: more
+    ExtractionCache` reused across runs (None: the per-user disk cache,
+    :func:`orchestrator.diskcache.process_cache`); ``observers``: more
     :class:`~orchestrator.observers.Observer` objects fed beside the results' recorder."""
     record: object = None
     out_dir: object = None

@@ -18,6 +18,7 @@ from .adaptive import (
     step_quantum,
 )
 from .bonds import ssd_bonds
+from .diskcache import process_cache
 from .errors import OutputError, SimulationError
 from .graph import algebraic_loops, gauss_seidel_order
 from .isolation import resolve as resolve_isolation
@@ -161,7 +162,9 @@ def simulate(ssp_path, settings=None, **keywords):
         annotation and a fixed-step FMU's own step (which it must then equal).
     cache : orchestrator.cache.ExtractionCache, optional
         Reuse the SSP's and FMUs' extracted folders across runs in this process (sweeps);
-        results are identical, only extraction is skipped. Default: extract per run.
+        results are identical, only extraction is skipped. Default: the per-user disk cache
+        shared by processes (:func:`orchestrator.diskcache.process_cache`; temporary folders
+        per run with ``ORCHESTRATOR_CACHE=off``).
     tolerance : float, optional
         Relative tolerance of the estimated local coupling error of every connected input:
         variable macro steps in ``[min_step, max_step]`` (``step`` is then the first one),
@@ -207,6 +210,8 @@ def simulate(ssp_path, settings=None, **keywords):
                         f"{settings!r} (give stop_time=, step=, ... as keywords)")
     s = Settings.from_keywords(**keywords) if settings is None else settings.replace(**keywords)
     wall0 = _time.perf_counter()
+    if s.output.cache is None:
+        s = s.replace(cache=process_cache())
     with open_ssp(ssp_path, cache=s.output.cache) as pkg:
         ex = s.experiment
         ssd, system = _open_system(pkg, ex.parameter_set, ex.overrides)
