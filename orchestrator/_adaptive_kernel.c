@@ -17,7 +17,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#define ADAPTIVE_KERNEL_ABI 2
+#define ADAPTIVE_KERNEL_ABI 3
 #define MAXN 4              /* nodes of a mean weight: k + 2, extrapolation order k <= 2 */
 #define ATTEMPT_MARGIN 128  /* attempts one step may take (rejections, discards) at most */
 

@@ -25,7 +25,7 @@ from . import controller, step_kernel
 from .adaptive import over_limit
 from .errors import OrchestratorError, SimulationError
 
-ABI = 2
+ABI = 3
 SOURCE = Path(__file__).with_name("_adaptive_kernel.c")
 K_DONE, K_CHUNK, K_FMI, K_NONFINITE, K_OVER_TOLERANCE = range(5)
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetFMUstate", "fmi2SetFMUstate",
