@@ -16,6 +16,7 @@
 #include <stdint.h>
 
 #include "fmi2Functions.h"
+#include "fmi3FunctionTypes.h"
 
 #define ISO_ABI 1
 #define ISO_PAYLOAD (1u << 20)   /* bytes of each payload area (request, answer) */
@@ -30,7 +31,12 @@ enum {
     OP_SET_INTEGER, OP_SET_BOOLEAN, OP_SET_STRING, OP_DO_STEP, OP_CANCEL_STEP, OP_GET_STATE,
     OP_SET_STATE, OP_FREE_STATE, OP_STATE_SIZE, OP_SERIALIZE, OP_DESERIALIZE, OP_DIR_DERIV,
     OP_SET_IN_DERIV, OP_GET_OUT_DERIV, OP_GET_STATUS, OP_GET_REAL_STATUS, OP_GET_INTEGER_STATUS,
-    OP_GET_BOOLEAN_STATUS, OP_GET_STRING_STATUS, OP_DEBUG_LOGGING, OP_COUNT
+    OP_GET_BOOLEAN_STATUS, OP_GET_STRING_STATUS, OP_DEBUG_LOGGING,
+    /* FMI 3.0 only (the calls both versions have share the ops above) */
+    OP_GET_FLOAT32, OP_SET_FLOAT32, OP_GET_INT8, OP_SET_INT8, OP_GET_UINT8, OP_SET_UINT8,
+    OP_GET_INT16, OP_SET_INT16, OP_GET_UINT16, OP_SET_UINT16, OP_GET_UINT32, OP_SET_UINT32,
+    OP_GET_INT64, OP_SET_INT64, OP_GET_UINT64, OP_SET_UINT64, OP_GET_BINARY, OP_SET_BINARY,
+    OP_COUNT
 };
 
 static const char *const iso_op_names[OP_COUNT] = {
@@ -44,6 +50,27 @@ static const char *const iso_op_names[OP_COUNT] = {
     "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
     "fmi2SetDebugLogging"};
 
+/* the same ops of an FMI 3.0 library (NULL: no such call in FMI 3.0 co-simulation) */
+static const char *const iso_op_names3[OP_COUNT] = {
+    "(none)", "fmi3InstantiateCoSimulation", "fmi3FreeInstance", NULL,
+    "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
+    "fmi3GetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3GetString", "fmi3SetFloat64",
+    "fmi3SetInt32", "fmi3SetBoolean", "fmi3SetString", "fmi3DoStep", NULL,
+    "fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize",
+    "fmi3SerializeFMUState", "fmi3DeserializeFMUState", NULL, NULL, NULL, NULL, NULL, NULL,
+    NULL, NULL, "fmi3SetDebugLogging",
+    "fmi3GetFloat32", "fmi3SetFloat32", "fmi3GetInt8", "fmi3SetInt8", "fmi3GetUInt8",
+    "fmi3SetUInt8", "fmi3GetInt16", "fmi3SetInt16", "fmi3GetUInt16", "fmi3SetUInt16",
+    "fmi3GetUInt32", "fmi3SetUInt32", "fmi3GetInt64", "fmi3SetInt64", "fmi3GetUInt64",
+    "fmi3SetUInt64", "fmi3GetBinary", "fmi3SetBinary"};
+
+/* the name of an op in messages: its FMI 2.0 or 3.0 function */
+static inline const char *iso_name(int version, int op) {
+    const char *s = op >= 0 && op < OP_COUNT
+        ? (version == 3 ? iso_op_names3 : iso_op_names)[op] : NULL;
+    return s ? s : "(unknown call)";
+}
+
 typedef struct {
     _Atomic uint32_t to_host;        /* doorbell rung by the proxy (request, log read) */
     _Atomic uint32_t to_proxy;       /* doorbell rung by the host (answer, log message) */
@@ -54,6 +81,7 @@ typedef struct {
     _Atomic uint32_t log_pending;    /* the host posted a log message, waits for it to be read */
     _Atomic int32_t running;         /* op the host is executing (crash reports); -1 none */
     int32_t abi;
+    int32_t version;                 /* FMI version of the library the host loads: 2 or 3 */
     int32_t op, status;
     int32_t failed_op;               /* a deferred SetReal failed: OP_SET_REAL, else OP_NONE */
     int32_t i0, i1;
@@ -70,6 +98,9 @@ typedef struct {
     int32_t pf_status;               /* status of that read, -1 not read */
     fmi2ValueReference pf_vr[ISO_MAXPF];
     double pf_val[ISO_MAXPF];
+    /* fmi3DoStep's out-arguments */
+    int32_t event_needed, terminate, early_return;
+    double last_successful_time;
     /* one log message of the FMU */
     int32_t log_status;
     char log_category[128];

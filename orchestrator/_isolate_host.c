@@ -70,6 +70,14 @@ static void wait_proxy(void) {
 
 /* The FMU's logger: the message goes to the proxy, which hands it to the master's logger
  * before the call returns (so it is in order with the call's status). */
+static void post_log(int status, const char *category) {
+    snprintf(ch->log_category, sizeof ch->log_category, "%s", category ? category : "");
+    ch->log_status = status;
+    atomic_store(&ch->log_pending, 1);
+    iso_ring(&ch->to_proxy, &ch->proxy_sleeping);
+    while (atomic_load(&ch->log_pending)) wait_proxy();
+}
+
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
     (void)env; (void)name;
@@ -78,11 +86,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     va_start(ap, message);
     vsnprintf(ch->log_text, sizeof ch->log_text, message ? message : "", ap);
     va_end(ap);
-    snprintf(ch->log_category, sizeof ch->log_category, "%s", category ? category : "");
-    ch->log_status = status;
-    atomic_store(&ch->log_pending, 1);
-    iso_ring(&ch->to_proxy, &ch->proxy_sleeping);
-    while (atomic_load(&ch->log_pending)) wait_proxy();
+    post_log(status, category);
     pthread_mutex_unlock(&log_lock);
 }
 
@@ -93,12 +97,19 @@ static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
 
 #define NEED(f) do { if (!p_##f) { ch->status = fmi2Error; return; } } while (0)
 
+static int set_reals3(const fmi3ValueReference *vr, size_t n, const double *v);
+
+/* the deferred Reals: fmi2SetReal, or fmi3SetFloat64 of an FMI 3.0 library */
+static int set_reals(const fmi2ValueReference *vr, size_t n, const double *v) {
+    if (ch->version == 3) return set_reals3(vr, n, v);
+    return p_SetReal ? p_SetReal(comp, vr, n, v) : fmi2Error;
+}
+
 static void apply_deferred(void) {
     uint32_t lo = 0;
     for (uint32_t b = 0; b < ch->nbatch; b++) {
         uint32_t hi = ch->batch_end[b];
-        int st = p_SetReal ? p_SetReal(comp, ch->pend_vr + lo, hi - lo, ch->pend_val + lo)
-                           : fmi2Error;
+        int st = set_reals(ch->pend_vr + lo, hi - lo, ch->pend_val + lo);
         if (st > fmi2Warning) {
             ch->status = st;
             ch->failed_op = OP_SET_REAL;
@@ -269,6 +280,8 @@ static void execute(int op) {
     }
 }
 
+#include "_isolate_host3.c"
+
 int main(int argc, char **argv) {
     if (argc < 4 || argc > 6) {
         fprintf(stderr, "usage: %s FD LIBRARY PARENT_PID [PRELOAD [PYTHONPATH]]\n", argv[0]);
@@ -306,7 +319,7 @@ int main(int argc, char **argv) {
         snprintf(ch->log_text, sizeof ch->log_text, "%s", dlerror());
         return 4;
     }
-    load(lib);
+    if (ch->version == 3) load3(lib); else load(lib);
     seen_to_host = 0;                 /* the first request may be posted already */
     uint32_t done = 0;
     for (;;) {
@@ -322,7 +335,7 @@ int main(int argc, char **argv) {
         }
         if (ch->failed_op == OP_NONE) {
             atomic_store(&ch->running, op);
-            execute(op);
+            if (ch->version == 3) execute3(op); else execute(op);
         }
         atomic_store(&ch->running, -1);
         done = req;

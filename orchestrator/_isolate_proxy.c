@@ -95,6 +95,9 @@ typedef struct {
     size_t strcap;
     fmi2String *strptr;
     size_t strn;
+    int version;             /* 3: made by fmi3InstantiateCoSimulation (else FMI 2.0) */
+    fmi3LogMessageCallback log3;
+    fmi3InstanceEnvironment env3;
 } Proxy;
 
 static __thread struct {
@@ -133,42 +136,39 @@ int isolate_failure(fmi2Component c, int *how, int *code, int *op, int *pid, dou
     return 0;
 }
 
-const char *isolate_op_name(int op) {
-    return op >= 0 && op < OP_COUNT ? iso_op_names[op] : "(unknown call)";
-}
+const char *isolate_op_name(int op) { return iso_name(2, op); }
+const char *isolate_op_name3(int op) { return iso_name(3, op); }
 
 /* ---------------------------------------------------------------- logging */
 
+/* one message to the master's logger: FMI 3.0's takes the text, FMI 2.0's a format */
+static void emit(Proxy *p, int st, const char *category, const char *text) {
+    if (p->version == 3) {
+        if (p->log3) p->log3(p->env3, (fmi3Status)st, category, text);
+        return;
+    }
+    if (!p->cb.logger) return;
+    char out[sizeof p->ch->log_text * 2];
+    size_t j = 0;                              /* escape % */
+    for (size_t i = 0; text[i] && j + 2 < sizeof out; i++) {
+        if (text[i] == '%') out[j++] = '%';
+        out[j++] = text[i];
+    }
+    out[j] = 0;
+    p->cb.logger(p->cb.componentEnvironment, p->name, (fmi2Status)st, category, out);
+}
+
 static void plog(Proxy *p, fmi2Status st, const char *fmt, ...) {
-    char buf[1024], out[2048];
+    char buf[1024];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    size_t j = 0;                              /* the text is passed as a format: escape % */
-    for (size_t i = 0; buf[i] && j + 2 < sizeof out; i++) {
-        if (buf[i] == '%') out[j++] = '%';
-        out[j++] = buf[i];
-    }
-    out[j] = 0;
-    if (p->cb.logger)
-        p->cb.logger(p->cb.componentEnvironment, p->name, st,
-                     st >= fmi2Error ? "logStatusFatal" : "logStatusWarning", out);
+    emit(p, st, st >= fmi2Error ? "logStatusFatal" : "logStatusWarning", buf);
 }
 
 static void deliver_log(Proxy *p) {
-    Channel *ch = p->ch;
-    if (p->cb.logger) {
-        char out[sizeof ch->log_text * 2];
-        size_t j = 0;
-        for (size_t i = 0; ch->log_text[i] && j + 2 < sizeof out; i++) {
-            if (ch->log_text[i] == '%') out[j++] = '%';
-            out[j++] = ch->log_text[i];
-        }
-        out[j] = 0;
-        p->cb.logger(p->cb.componentEnvironment, p->name, ch->log_status, ch->log_category,
-                     out);
-    }
+    emit(p, p->ch->log_status, p->ch->log_category, p->ch->log_text);
 }
 
 /* ---------------------------------------------------------------- the round trip */
@@ -191,17 +191,17 @@ static fmi2Status died(Proxy *p, int op) {
                                                                  : p->time;
     if (p->dead == INTERRUPTED)
         plog(p, fmi2Fatal, "%s interrupted by signal %d (%s): the isolated process (pid %d) "
-             "was killed", iso_op_names[p->dead_op], p->code, strsignal(p->code), (int)p->pid);
+             "was killed", iso_name(p->version, p->dead_op), p->code, strsignal(p->code), (int)p->pid);
     else if (p->dead == TIMED_OUT)
         plog(p, fmi2Fatal, "%s did not return within %g s: the isolated process (pid %d) was "
-             "killed", iso_op_names[p->dead_op], p->timeout > 0 ? p->timeout : FREE_LIMIT_S,
+             "killed", iso_name(p->version, p->dead_op), p->timeout > 0 ? p->timeout : FREE_LIMIT_S,
              (int)p->pid);
     else if (p->dead == SIGNALLED)
         plog(p, fmi2Fatal, "the isolated process (pid %d) was killed by signal %d (%s) in %s",
-             (int)p->pid, p->code, strsignal(p->code), iso_op_names[p->dead_op]);
+             (int)p->pid, p->code, strsignal(p->code), iso_name(p->version, p->dead_op));
     else
         plog(p, fmi2Fatal, "the isolated process (pid %d) exited with status %d in %s%s%s",
-             (int)p->pid, p->code, iso_op_names[p->dead_op],
+             (int)p->pid, p->code, iso_name(p->version, p->dead_op),
              p->ch->log_text[0] && op == OP_INSTANTIATE ? ": " : "",
              op == OP_INSTANTIATE ? p->ch->log_text : "");
     return fmi2Fatal;
@@ -250,8 +250,8 @@ static fmi2Status call(Proxy *p, int op) {
     }
     ch->npend = ch->nbatch = 0;
     if (ch->failed_op == OP_SET_REAL)
-        plog(p, ch->status, "fmi2SetReal returned status %d (its values were sent with %s)",
-             ch->status, iso_op_names[op]);
+        plog(p, ch->status, "%s returned status %d (its values were sent with %s)",
+             iso_name(p->version, OP_SET_REAL), ch->status, iso_name(p->version, op));
     if (ch->status == fmi2Fatal) p->fatal = 1;
     return (fmi2Status)ch->status;
 }
@@ -295,6 +295,7 @@ static int spawn_host(Proxy *p) {
     if (p->ch == MAP_FAILED) { p->ch = NULL; close(fd); return -1; }
     p->fd = fd;
     p->ch->abi = ISO_ABI;
+    p->ch->version = p->version == 3 ? 3 : 2;
     atomic_store(&p->ch->running, -1);
     char fdarg[16], ppid[32];
     snprintf(fdarg, sizeof fdarg, "%d", 3);
@@ -324,24 +325,16 @@ static int spawn_host(Proxy *p) {
     return rc == 0 ? 0 : -1;
 }
 
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
-                              fmi2String resources, const fmi2CallbackFunctions *cb,
-                              fmi2Boolean visible, fmi2Boolean logging) {
-    Proxy *p = calloc(1, sizeof *p);
-    if (!p) return NULL;
-    if (cb) p->cb = *cb;
-    snprintf(p->name, sizeof p->name, "%s", name ? name : "");
+/* Start the configured host for a new instance (its name and logger set, version 2 or 3);
+ * 0, or -1 (logged, p freed) */
+static int start_host(Proxy *p, int version) {
+    p->version = version;
     if (!config.set) {
         plog(p, fmi2Error, "the isolation proxy was not configured (isolate_configure)");
         free(p);
-        return NULL;
+        return -1;
     }
     config.set = 0;
-    if (type != fmi2CoSimulation) {
-        plog(p, fmi2Error, "the isolation proxy forwards FMI 2.0 co-simulation only");
-        free(p);
-        return NULL;
-    }
     p->timeout = config.timeout;
     p->time = p->dead_time = NAN;
     p->spin = SPIN_S;
@@ -354,16 +347,16 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
         if (p->ch) munmap(p->ch, sizeof(Channel));
         if (p->fd > 0) close(p->fd);
         free(p);
-        return NULL;
+        return -1;
     }
     p->seen = atomic_load(&p->ch->to_proxy);
-    Channel *ch = p->ch;
-    size_t off = put_str(ch->req_data, 0, name);
-    off = put_str(ch->req_data, off, guid);
-    off = put_str(ch->req_data, off, resources);
-    ch->i0 = visible;
-    ch->i1 = logging;
-    if (off == (size_t)-1 || call(p, OP_INSTANTIATE) > fmi2Warning) {
+    return 0;
+}
+
+/* After the instantiate request (its arguments in the channel, ok = 0 if they did not fit):
+ * the instance, or NULL with the host ended and p freed */
+static Proxy *instantiated(Proxy *p, int ok) {
+    if (!ok || call(p, OP_INSTANTIATE) > fmi2Warning) {
         if (!p->dead) {
             kill(p->pid, SIGKILL);
             waitpid(p->pid, NULL, 0);
@@ -374,6 +367,28 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
         return NULL;
     }
     return p;
+}
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                              fmi2String resources, const fmi2CallbackFunctions *cb,
+                              fmi2Boolean visible, fmi2Boolean logging) {
+    Proxy *p = calloc(1, sizeof *p);
+    if (!p) return NULL;
+    if (cb) p->cb = *cb;
+    snprintf(p->name, sizeof p->name, "%s", name ? name : "");
+    if (type != fmi2CoSimulation) {
+        plog(p, fmi2Error, "the isolation proxy forwards co-simulation only");
+        free(p);
+        return NULL;
+    }
+    if (start_host(p, 2)) return NULL;
+    Channel *ch = p->ch;
+    size_t off = put_str(ch->req_data, 0, name);
+    off = put_str(ch->req_data, off, guid);
+    off = put_str(ch->req_data, off, resources);
+    ch->i0 = visible;
+    ch->i1 = logging;
+    return instantiated(p, off != (size_t)-1);
 }
 
 void fmi2FreeInstance(fmi2Component c) {
@@ -714,3 +729,5 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     if (st <= fmi2Warning && take_strings(p, 1, value) != fmi2OK) return fmi2Error;
     return st;
 }
+
+#include "_isolate_proxy3.c"

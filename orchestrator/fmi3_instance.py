@@ -64,10 +64,14 @@ class FMI3Instance(FMUInstance):
     """Load, extract and instantiate one FMI 3.0 co-simulation FMU (parameters as
     :class:`~orchestrator.fmu_instance.FMUInstance`)."""
 
+    def _slave(self, md):
+        """The FMPy slave of the extracted FMU (an isolated instance loads its proxy)."""
+        return FMU3Slave(guid=md.guid, unzipDirectory=self._tmp,
+                         modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName=self.name)
+
     def _load(self, md):
-        self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._tmp,
-                             modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName=self.name)
+        self.fmu = self._slave(md)
         f = self.fmu._functions
         self._f = f
         self._type = {v.valueReference: v.type for v in md.modelVariables}

@@ -48,7 +48,9 @@ import tempfile
 from pathlib import Path
 
 import fmpy
+from fmpy.fmi1 import _FMU
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 from .errors import (
     ComponentCrashError,
@@ -57,13 +59,16 @@ from .errors import (
     SimulationInterrupted,
     SSPError,
 )
+from .fmi3_instance import FMI3_NAMES, FMI3Instance
 from .fmu_instance import FMUInstance
+from .loader import binary_path
 from .step_kernel import cache_dir
 
 ANNOTATION_TYPE = "org.orchestrator.isolation"
 ABI = 1
 HERE = Path(__file__).resolve().parent
-SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c")
+SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c",
+           HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c")
 CFLAGS = ("-O2", "-std=gnu11", "-Wall")
 ALIVE, EXITED, SIGNALLED, TIMED_OUT, INTERRUPTED = range(5)
 
@@ -74,8 +79,9 @@ _STATE = {}
 
 def _headers():
     inc = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (inc / "fmi2Functions.h").is_file():
-        raise FMUError(f"cannot build the isolation proxy: FMI 2.0 headers not found in {inc}")
+    for h in ("fmi2Functions.h", "fmi3Functions.h"):
+        if not (inc / h).is_file():
+            raise FMUError(f"cannot build the isolation proxy: {h} not found in {inc}")
     return inc
 
 
@@ -83,7 +89,7 @@ def _build_paths(cc, inc):
     key = hashlib.sha256()
     for src in SOURCES:
         key.update(src.read_bytes())
-    for h in sorted(inc.glob("fmi2*.h")):
+    for h in sorted(inc.glob("fmi[23]*.h")):
         key.update(h.read_bytes())
     key.update(repr((CFLAGS, cc, sys.platform, platform.machine(), ABI)).encode())
     tag = key.hexdigest()[:16]
@@ -136,8 +142,9 @@ def build():
     lib.isolate_failure.argtypes = [ctypes.c_void_p] + [ctypes.POINTER(ctypes.c_int)] * 4 \
         + [ctypes.POINTER(ctypes.c_double)]
     lib.isolate_failure.restype = ctypes.c_int
-    lib.isolate_op_name.argtypes = [ctypes.c_int]
-    lib.isolate_op_name.restype = ctypes.c_char_p
+    for name in ("isolate_op_name", "isolate_op_name3"):
+        getattr(lib, name).argtypes = [ctypes.c_int]
+        getattr(lib, name).restype = ctypes.c_char_p
     _STATE["paths"] = (proxy, host)
     _STATE["lib"] = lib
     return proxy, host
@@ -146,13 +153,14 @@ def build():
 # --------------------------------------------------------------------------- which components
 
 def check_isolatable(component):
-    """FMUError unless the proxy can forward this component's interface (FMI 2.0 CS)."""
+    """FMUError unless the proxy can forward this component's interface (FMI 2.0 or 3.0
+    co-simulation)."""
     md = component.model_description
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
+    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
         kind = (f"FMI {md.fmiVersion} "
                 + ("co-simulation" if md.coSimulation is not None else "model exchange"))
         raise FMUError(f"component '{component.name}' cannot be isolated: the isolation proxy "
-                       f"forwards FMI 2.0 co-simulation only, this is {kind}",
+                       f"forwards FMI 2.0 and 3.0 co-simulation only, this is {kind}",
                        component=component.name)
 
 
@@ -270,9 +278,13 @@ class IsolatedInstance(FMUInstance):
                                       ctypes.byref(op), ctypes.byref(pid), ctypes.byref(t))
         if how.value == ALIVE:
             return None
-        call = _STATE["lib"].isolate_op_name(op.value).decode()
+        call = self._op_name(op.value)
         return how.value, code.value, call, (t.value if math.isfinite(t.value) else None), \
             pid.value
+
+    def _op_name(self, op):
+        """The FMI function of a channel op (in crash reports)."""
+        return _STATE["lib"].isolate_op_name(op).decode()
 
     def raise_status(self, fname, status, time=None):
         info = self.failure() if status == 4 else None
@@ -317,13 +329,58 @@ class IsolatedInstance(FMUInstance):
                         self.terminate()
                     except FMUError:
                         pass
-                self.fmu.fmi2FreeInstance(self.component)
+                self._free_instance()
             if self.fmu is not None:
                 self.fmu.freeLibrary()
         finally:
             self.instantiated = False
             self.fmu = None
             self._cleanup(reuse=self.failed_status is None)
+
+
+class IsolatedFMI3Instance(IsolatedInstance, FMI3Instance):
+    """An isolated FMI 3.0 co-simulation component: the in-process
+    :class:`~orchestrator.fmi3_instance.FMI3Instance` with the proxy's FMI 3.0 functions
+    loaded in place of the FMU's binary (the crash handling is :class:`IsolatedInstance`'s)."""
+
+    def _slave(self, md):
+        self.real_library = Path(self._tmp) / binary_path(md)
+        if not self.real_library.is_file():
+            raise FMUError(f"no binary {self.real_library.name} for {fmpy.platform_tuple}",
+                           component=self.name)
+        return _ProxyFMU3Slave(self._proxy, guid=md.guid, unzipDirectory=self._tmp,
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=self.name)
+
+    def _op_name(self, op):
+        return _STATE["lib"].isolate_op_name3(op).decode()
+
+    def raise_status(self, fname, status, time=None):
+        return super().raise_status(FMI3_NAMES.get(fname, fname), status, time)
+
+
+def isolated_class(md):
+    """The isolated component class of a model description :func:`check_isolatable` let
+    through."""
+    return IsolatedFMI3Instance if md.fmiVersion.startswith("3.") else IsolatedInstance
+
+
+class _ProxyLibrary(_FMU):
+    """Loads the isolation proxy: FMPy's FMI 3.0 base class derives the library's path from
+    the FMU's folder and passes it on to here."""
+
+    def __init__(self, **kwargs):
+        kwargs["libraryPath"] = self.proxy_path
+        super().__init__(**kwargs)
+
+
+class _ProxyFMU3Slave(FMU3Slave, _ProxyLibrary):
+    """FMPy's FMU3Slave over the isolation proxy (MRO: FMU3Slave, _FMU3, _ProxyLibrary,
+    _FMU)."""
+
+    def __init__(self, proxy, **kwargs):
+        self.proxy_path = str(proxy)
+        super().__init__(**kwargs)
 
 
 def _embedded_python(md):

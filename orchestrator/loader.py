@@ -136,9 +136,9 @@ def instantiate(component, cache=None, isolate=None, integrator_tolerance=None):
     float or ``{name: float}`` (:mod:`orchestrator.me_settings`)."""
     name, path, md = component.name, Path(component.fmu_path), component.model_description
     if isolate and name in isolate:
-        from .isolation import IsolatedInstance
-        return IsolatedInstance(name, path, md, cache=cache, sha256=component.sha256,
-                                call_timeout=isolate[name])
+        from .isolation import isolated_class
+        return isolated_class(md)(name, path, md, cache=cache, sha256=component.sha256,
+                                  call_timeout=isolate[name])
     kind = component.capabilities.kind
     if kind in (FMI2_ME, FMI3_ME):
         tol = integrator_tolerance
