@@ -1,7 +1,8 @@
 """Isolated components (orchestrator.isolation): an FMU in a child process.
 
 The crash double ``tests/doubles/crash_fmus/isocrash`` dies by a segmentation fault, abort(),
-exit(3) or an endless loop, in fmi2DoStep, fmi2ExitInitializationMode or fmi2GetReal. Run
+exit(3) or an endless loop, in fmi2DoStep, fmi2ExitInitializationMode or fmi2GetReal; its FMI
+3.0 twin ``isocrash3`` the same in fmi3DoStep, fmi3ExitInitializationMode or fmi3GetFloat64. Run
 isolated from the command line, each case must end with exit code 19 (ComponentCrashError), one
 line on stderr naming the component, the FMI call, the simulation time and the signal, the rows
 up to the last completed step in results.csv and a manifest saying 'failed' with the same facts.
@@ -20,7 +21,7 @@ import time
 import numpy as np
 import pytest
 
-from crash_fmus.crash_lib import crash_fmu, crash_system  # noqa: F401 (fixture)
+from crash_fmus.crash_lib import crash_fmu, crash_fmu3, crash_system  # noqa: F401 (fixture)
 from orch_testlib import fmus  # noqa: F401 (fixture)
 from orchestrator import ComponentCrashError, SimulationError, simulate
 from orchestrator.cli import EXIT_CODES
@@ -46,6 +47,19 @@ WHERE = {
 }
 
 
+# the crash double's calls in FMI 3.0 (WHERE names their FMI 2.0 functions)
+FMI3_CALLS = {"fmi2DoStep": "fmi3DoStep", "fmi2GetReal": "fmi3GetFloat64",
+              "fmi2ExitInitializationMode": "fmi3ExitInitializationMode"}
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def crash(request):
+    """``(crash double of that FMI version, its name of an FMI 2.0 call)``."""
+    if request.param == 2:
+        return request.getfixturevalue("crash_fmu"), lambda name: name
+    return request.getfixturevalue("crash_fmu3"), lambda name: FMI3_CALLS.get(name, name)
+
+
 @pytest.fixture(scope="module")
 def osc(fmus):
     return fmus["orchtest_oscillator"]
@@ -64,13 +78,15 @@ def _rows(out):
 
 @pytest.mark.parametrize("where", list(WHERE))
 @pytest.mark.parametrize("fault", list(CAUSES))
-def test_crash_of_an_isolated_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, crash_fmu,
+def test_crash_of_an_isolated_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, crash,
                                                                      fault, where):
+    crash_fmu, named = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault=fault, where=where)
     extra = ["--isolate", "F"] + (["--call-timeout", str(TIMEOUT)] if fault == "hang" else [])
     p = _run_cli(ssp, tmp_path / "out", *extra)
     sig, cause = CAUSES[fault]
     call, sent_with, t, nrows = WHERE[where]
+    call, sent_with = named(call), named(sent_with)
     assert p.returncode == EXIT_CODES["ComponentCrashError"] == 19, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error[ComponentCrashError]: "), p.stderr
@@ -111,9 +127,10 @@ def _osc(out):
     return [float(r[1 + col]) for r in _rows(out)[:-1]]
 
 
-def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash_fmu):
+def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash):
     """No fault: same bits in-process and isolated, fixed step and error-controlled (the
     double can get/set its state, and isolation forwards that)."""
+    crash_fmu, _ = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="none")
     for kw in ({"step": H}, {"step": 0.01, "tolerance": 1e-4}):
         a = simulate(ssp, stop_time=1.0, progress=False, **kw)
@@ -126,12 +143,14 @@ def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash_f
             assert "F" not in b.manifest["adaptive"]["cannot_roll_back"]
 
 
-def test_crash_through_the_api_raises_with_the_partial_result(tmp_path, osc, crash_fmu):
+def test_crash_through_the_api_raises_with_the_partial_result(tmp_path, osc, crash):
+    crash_fmu, named = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="segv")
     with pytest.raises(ComponentCrashError) as info:
         simulate(ssp, stop_time=1.0, step=H, progress=False, isolate="all")
     e = info.value
-    assert (e.component, e.call, e.signal, e.exit_code) == ("F", "fmi2DoStep", "SIGSEGV", 19)
+    assert (e.component, e.call, e.signal, e.exit_code) == \
+        ("F", named("fmi2DoStep"), "SIGSEGV", 19)
     assert e.result.status == "failed"
     assert len(e.result.time) == 6 and e.result.time[-1] == pytest.approx(0.5)
     # the process that ran the crash goes on: a new run in it works
@@ -208,19 +227,22 @@ def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash_f
 
 
 def test_kinds_the_proxy_does_not_forward_are_refused_by_name():
-    """FMI 3.0 and Model Exchange components cannot be isolated (yet): a clear refusal before
-    anything is loaded, naming the component and its kind."""
+    """Model Exchange components cannot be isolated (yet): a clear refusal before anything is
+    loaded, naming the component and its kind; FMI 2.0 and 3.0 co-simulation pass."""
     from types import SimpleNamespace
 
     from orchestrator import FMUError
     from orchestrator.isolation import check_isolatable
-    for version, cs, kind in (("3.0", object(), "FMI 3.0 co-simulation"),
+    for version, cs, kind in (("3.0", None, "FMI 3.0 model exchange"),
                               ("2.0", None, "FMI 2.0 model exchange")):
         comp = SimpleNamespace(name="G", model_description=SimpleNamespace(
             fmiVersion=version, coSimulation=cs))
         with pytest.raises(FMUError, match=rf"component 'G' cannot be isolated: .*FMI 2\.0 "
-                                           rf"co-simulation only, this is {kind}"):
+                                           rf"and 3\.0 co-simulation only, this is {kind}"):
             check_isolatable(comp)
+    for version in ("2.0", "3.0"):
+        check_isolatable(SimpleNamespace(name="G", model_description=SimpleNamespace(
+            fmiVersion=version, coSimulation=object())))
 
 
 def test_bad_isolation_annotation_names_file_and_component(tmp_path, osc, crash_fmu):

@@ -1,8 +1,9 @@
 """The crashing C FMU of the isolation tests (``isocrash``) and a two-FMU system around it.
 
 Fixture ``crash_fmu``: ``tests/doubles/crash_fmus/isocrash`` compiled by the C test-double builder
-of ``tests/doubles/c_fmus/build.py`` (FMI 2.0 CS, linux64). ``crash_system(folder, ...)``: the
-orchtest oscillator A driving the crash FMU F (``F.u = A.x``), parameters in an .ssv.
+of ``tests/doubles/c_fmus/build.py`` (FMI 2.0 CS, linux64); ``crash_fmu3``: its FMI 3.0 twin
+``isocrash3`` (the same variables and faults). ``crash_system(folder, ...)``: the orchtest
+oscillator A driving the crash FMU F (``F.u = A.x``), parameters in an .ssv.
 """
 from pathlib import Path
 
@@ -21,6 +22,12 @@ CONNECTORS = [connector("u", "input", unit="m"), connector("y", "output", unit="
 def crash_fmu(tmp_path_factory):
     from c_fmus.build import build_c_fmu
     return build_c_fmu(HERE / "isocrash", tmp_path_factory.mktemp("crash_fmus"))
+
+
+@pytest.fixture(scope="session")
+def crash_fmu3(tmp_path_factory):
+    from c_fmus.build import build_c_fmu
+    return build_c_fmu(HERE / "isocrash3", tmp_path_factory.mktemp("crash_fmus3"))
 
 
 def crash_system(folder, crash_fmu, osc_fmu, fault="none", where="doStep", fail_time=0.5,
