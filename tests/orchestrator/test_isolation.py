@@ -21,8 +21,9 @@ import time
 import numpy as np
 import pytest
 
+from c_fmus.conftest_helpers import cs_fmus  # noqa: F401 (fixture)
 from crash_fmus.crash_lib import crash_fmu, crash_fmu3, crash_system  # noqa: F401 (fixture)
-from orch_testlib import fmus  # noqa: F401 (fixture)
+from orch_testlib import fmus, write_ssp  # noqa: F401 (fixture)
 from orchestrator import ComponentCrashError, SimulationError, simulate
 from orchestrator.cli import EXIT_CODES
 from orchestrator.isolation import ANNOTATION_TYPE
@@ -276,3 +277,81 @@ def test_study_row_of_a_crashed_isolated_run_names_the_cause(tmp_path, osc, cras
     assert ok["status"] == "ok"
     assert ok["max(F.y)"] == pytest.approx(max(k * H + math.cos((k - 1) * H)
                                                for k in range(1, 11)), rel=1e-9)
+
+
+# ------------------------------------------------------------------ FMI 3.0 co-simulation
+
+FMI3_KINDS = ["f32", "f64", "i8", "u8", "i16", "u16", "i32", "u32", "i64", "u64", "bool"]
+FMI3_CASES = {
+    "stair": ([("A", "fmi3_stair", [], "")], [], {"step": 0.1}, ["A.period=0.07"]),
+    "gain": ([("A", "fmi3_gain", [], "")], [], {"step": 0.01}, ["A.u=1.5", "A.k=-3"]),
+    "gain-adaptive": ([("A", "fmi3_gain", [], "")], [], {"step": 0.01, "tolerance": 1e-4},
+                      ["A.u=1.5"]),
+    "early": ([("A", "fmi3_early", [], "")], [], {"step": 0.1}, ["A.period=0.27"]),
+    "terminate": ([("A", "fmi3_terminate", [], "")], [], {"step": 0.01}, []),
+    "types": ([("A", "fmi3_types", [], ""), ("B", "fmi3_types", [], "")],
+              [("A", f"y_{k}", "B", f"u_{k}") for k in FMI3_KINDS], {"step": 0.1},
+              ["A.label=hello", "B.blob=0a0b", "A.u_i8=-128", "A.u_u64=41"]),
+}
+
+
+@pytest.mark.parametrize("case", list(FMI3_CASES))
+def test_fmi3_doubles_isolated_give_the_in_process_bits(cs_fmus, tmp_path, case):
+    """Every FMI 3.0 double through the proxy: the same records bit for bit (every scalar
+    type, String and Binary parameters, events inside a step), the same early returns (the
+    out-arguments earlyReturn and lastSuccessfulTime forwarded), the same FMU-requested end
+    (terminateSimulation forwarded), error-controlled with the state saved every step."""
+    components, connections, kw, overrides = FMI3_CASES[case]
+    ssp = write_ssp(tmp_path / case, components, connections, fmus=cs_fmus)
+    a = simulate(ssp, stop_time=1.0, record="all", overrides=overrides, progress=False, **kw)
+    b = simulate(ssp, stop_time=1.0, record="all", overrides=overrides, progress=False,
+                 isolate="all", **kw)
+    assert a.status == b.status == "ok" and a.names == b.names and len(a.time) > 5
+    assert a.time.tobytes() == b.time.tobytes() and a.data.tobytes() == b.data.tobytes()
+    assert set(b.manifest["settings"]["isolated"]) == {c[0] for c in components}
+    assert b.manifest["fmus"]["A"]["kind"] == "fmi3-cs"
+    for key in ("early_returns", "ended_by"):
+        assert a.manifest.get(key) == b.manifest.get(key), key
+    if case == "early":
+        assert b.manifest["early_returns"] == {"A": 3}        # at 0.27, 0.54, 0.81
+    if case == "terminate":
+        assert b.manifest["ended_by"]["component"] == "A"
+        assert b.manifest["ended_by"]["time"] == pytest.approx(0.5)
+    if case == "types":       # A's outputs are its inputs plus one, B's A's plus one
+        assert b["A.y_u64"][-1] == 42 and b["B.y_u64"][-1] == 43
+        assert b["A.y_i8"][-1] == -127 and b["B.n_label"][-1] == 4
+        assert b["A.n_label"][-1] == 5 and b["B.blob_sum"][-1] == 21
+
+
+@pytest.mark.parametrize("isolated", [False, True], ids=["in-process", "isolated"])
+def test_fmi3_state_is_forwarded_for_rollback(cs_fmus, isolated):
+    """fmi3_gain (x += u h per step): a state saved at t = 0.1 and restored after a step undoes
+    that step, in-process and isolated alike (what the error-controlled master's rollback
+    does)."""
+    from fmpy import read_model_description
+
+    from orchestrator.fmi3_instance import FMI3Instance
+    from orchestrator.isolation import IsolatedFMI3Instance
+    path = cs_fmus["fmi3_gain"]
+    cls = IsolatedFMI3Instance if isolated else FMI3Instance
+    inst = cls("G", path, read_model_description(str(path)))
+    assert getattr(inst, "isolated", False) is isolated
+    try:
+        inst.instantiate()
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        u, x = 0, 3                                     # value references
+        inst.set_real([u], [1.5])
+        inst.do_step(0.0, 0.1)
+        state = inst.get_state()
+        inst.do_step(0.1, 0.1)
+        assert inst.get_real([x]) == [1.5 * 0.1 + 1.5 * 0.1]
+        inst.set_state(state)
+        assert inst.get_real([x]) == [1.5 * 0.1]
+        inst.set_real([u], [-2.0])
+        inst.do_step(0.1, 0.1)
+        assert inst.get_real([x]) == [1.5 * 0.1 - 2.0 * 0.1]
+        inst.free_state(state)
+    finally:
+        inst.close()
