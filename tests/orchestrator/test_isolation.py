@@ -181,13 +181,17 @@ def test_bad_isolation_requests_are_refused_by_name(tmp_path, osc, crash_fmu):
         simulate(ssp, stop_time=1.0, step=H, progress=False, isolate=["F"], call_timeout=-1)
 
 
-@pytest.fixture(scope="module")
-def native_ssp(tmp_path_factory):
+@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
+def native_ssp(request, tmp_path_factory):
+    """The front suspension over the native twins of one FMI version."""
     import build_native
     from newt_cosim.ssp import pack as ssp_pack
     out = tmp_path_factory.mktemp("iso_native")
-    natives = build_native.build_all(out / "fmus", skip_win64=True)
-    return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-native.ssp")
+    if request.param == 2:
+        natives = build_native.build_all(out / "fmus", skip_win64=True)
+        return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-native.ssp")
+    natives = build_native.build_all_fmi3(out / "fmus", skip_win64=True)
+    return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-fmi3.ssp")
 
 
 @pytest.mark.parametrize("kw", [{"step": 1e-3}, {"step": 1e-3, "tolerance": 1e-3}],
@@ -199,6 +203,8 @@ def test_native_newt_set_isolated_gives_identical_bits(native_ssp, kw):
     assert a.time.tobytes() == b.time.tobytes()
     assert np.array_equal(a.data, b.data) and a.data.tobytes() == b.data.tobytes()
     assert set(b.manifest["settings"]["isolated"]) == set(b.manifest["fmus"])
+    kinds = {f["kind"] for f in b.manifest["fmus"].values()}
+    assert kinds == ({"fmi3-cs"} if native_ssp.stem.endswith("fmi3") else {"fmi2-cs"})
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
