@@ -208,9 +208,10 @@ def test_native_newt_set_isolated_gives_identical_bits(native_ssp, kw):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash_fmu, sig):
+def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash, sig):
     """No call timeout: SIGTERM/SIGINT while the isolated FMU loops forever in fmi2DoStep
     ends the run as interrupted (exit 130), the steps before the hang kept."""
+    crash_fmu, named = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="hang")
     out = tmp_path / "out"
     cmd = [PY, "-m", "orchestrator", "run", str(ssp), "--step", str(H), "--stop-time", "1",
@@ -227,7 +228,7 @@ def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash_f
         if p.poll() is None:
             p.kill()
     assert p.returncode == EXIT_CODES["SimulationInterrupted"], err
-    assert f"interrupted by {sig.name} while component 'F' was in fmi2DoStep" in err
+    assert f"interrupted by {sig.name} while component 'F' was in {named('fmi2DoStep')}" in err
     m = json.loads((out / "manifest.json").read_text())
     assert m["status"] == "interrupted" and m["last_good_time"] == pytest.approx(0.5)
     assert len(_rows(out)) == 6
