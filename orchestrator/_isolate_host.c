@@ -1,6 +1,9 @@
 /* Isolation host: a child process that loads one FMU's real shared library and executes the FMI
  * calls the proxy (_isolate_proxy.c) forwards over the shared-memory channel (_isolate.h).
  *
+ * The library is FMI 2.0 or, if the channel says version 3, FMI 3.0 (its calls in
+ * _isolate_host3.c, included here): the loop below is the same for both.
+ *
  * usage: isolate_host FD LIBRARY PARENT_PID [PRELOAD [PYTHONPATH]]
  *   FD: the channel's memfd; LIBRARY: the FMU's binary; PARENT_PID: the master's process;
  *   PRELOAD: a library loaded first with its symbols global (libpython for an FMU that embeds

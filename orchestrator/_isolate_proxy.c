@@ -1,5 +1,6 @@
-/* Isolation proxy: an FMI 2.0 co-simulation library that the master loads in place of an FMU's
- * own binary (orchestrator/isolation.py). Each instance starts a host process
+/* Isolation proxy: an FMI 2.0 co-simulation library (and FMI 3.0, its layer _isolate_proxy3.c
+ * included at the end) that the master loads in place of an FMU's own binary
+ * (orchestrator/isolation.py). Each instance starts a host process
  * (_isolate_host.c) that loads the real binary, and forwards every FMI call over a shared-memory
  * channel (_isolate.h). To the master (the Python loop and the C kernels alike) it is an FMU
  * with the FMI 2.0 signatures, so nothing in the master changes.

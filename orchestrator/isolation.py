@@ -9,15 +9,21 @@
       </ssc:Annotation>
     </ssd:Annotations>
 
-An isolated component is an :class:`IsolatedInstance`: the same object as an in-process
-:class:`~orchestrator.fmu_instance.FMUInstance` (same extraction, capabilities, logging and
-entry points), except that FMPy loads the *isolation proxy* (``_isolate_proxy.c``) in place of
-the FMU's binary. The proxy is a C library with the FMI 2.0 co-simulation functions: each
-instance starts the host program (``_isolate_host.c``), which loads the real binary in a child
-process, and forwards every call over shared memory (``_isolate.h``; one round trip per macro
-step for inputs, doStep and outputs). So the Python loop, the C step kernel and the
-error-controlled kernel call it exactly as they call an FMU, and FMU state get/set/free (and
-serialisation) is forwarded: an isolated FMU keeps its rollback.
+An isolated component is an :class:`IsolatedInstance` (FMI 2.0 co-simulation) or an
+:class:`IsolatedFMI3Instance` (FMI 3.0 co-simulation): the same object as the in-process
+:class:`~orchestrator.fmu_instance.FMUInstance` or
+:class:`~orchestrator.fmi3_instance.FMI3Instance` (same extraction, capabilities, logging and
+entry points), except that FMPy loads the *isolation proxy* (``_isolate_proxy.c`` with its FMI
+3.0 layer ``_isolate_proxy3.c``) in place of the FMU's binary. The proxy is one C library with
+the FMI 2.0 and the FMI 3.0 co-simulation functions: each instance starts the host program
+(``_isolate_host.c``, FMI 3.0 calls in ``_isolate_host3.c``), which loads the real binary in a
+child process, and forwards every call over shared memory (``_isolate.h``: the same ops, round
+trip, crash and timeout handling for both versions; one round trip per macro step for inputs,
+doStep and outputs). So the Python loops, the C step kernel and the error-controlled kernel
+call it exactly as they call an FMU, and FMU state get/set/free (and serialisation) is
+forwarded: an isolated FMU keeps its rollback. FMI 3.0: every scalar type, fmi3DoStep's
+out-arguments (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime);
+SetFloat64 is deferred and GetFloat64 prefetched as FMI 2.0's SetReal and GetReal.
 
 A crash of the child (a signal, ``abort()``, ``exit()``) or a call that does not return within
 ``call_timeout`` seconds (the child is then killed) makes that call return fmi2Fatal; the
@@ -31,8 +37,9 @@ ignores SIGINT/SIGTERM (the master handles them and frees it).
 Build: the proxy and the host are compiled on first use into the step kernel's cache
 (:func:`orchestrator.step_kernel.cache_dir`), named by the hash of their sources, the FMI
 headers, flags and platform. Linux only (memfd, futex); elsewhere isolation is refused with a
-clear message, as is an FMU of a kind the proxy does not forward (only FMI 2.0 co-simulation
-today; the kind check is :func:`check_isolatable`).
+clear message, as is an FMU of a kind the proxy does not forward (FMI 2.0 and 3.0
+co-simulation are forwarded, Model Exchange is not; the kind check is
+:func:`check_isolatable`).
 """
 
 import ctypes
