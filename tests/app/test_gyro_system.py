@@ -224,6 +224,19 @@ def test_fmi3_cs_gyro_runs_in_the_slot_as_its_fmi2_twin(double_variant, double3_
     assert np.abs(d3["GyroStabilizer.phi"]).max() > math.radians(0.5)   # the pulse tilts it
 
 
+def test_fmi3_cs_gyro_isolated_as_the_slot_recommends_gives_the_same_bits(double3_variant):
+    """The gyro slot recommends isolating a foreign gyro: the FMI 3.0 CS gyro in a child
+    process (orchestrator.isolation) gives the in-process run bit for bit, multi-rate and with
+    its input function."""
+    kw = dict(inputs={"GyroStabilizer.M_dist": pulse})
+    a = run(double3_variant, 6.0, **kw)
+    b = run(double3_variant, 6.0, isolate=["GyroStabilizer"], **kw)
+    assert b.manifest["settings"]["isolated"] == {"GyroStabilizer": None}
+    assert b.manifest["fmus"]["GyroStabilizer"]["kind"] == "fmi3-cs"
+    assert a.names == b.names and len(a.time) == 6001
+    assert a.time.tobytes() == b.time.tobytes() and a.data.tobytes() == b.data.tobytes()
+
+
 GYRO_OUTPUTS = ("phi", "phi_dot", "delta", "delta_dot", "M_roll", "T_gimbal", "M_pitch", "M_yaw",
                 "dN_f_gyro")
 ME_KW = dict(inputs={"GyroStabilizer.M_dist": pulse}, integrator_tolerance=1e-8)
