@@ -137,6 +137,9 @@ int isolate_failure(fmi2Component c, int *how, int *code, int *op, int *pid, dou
     return 0;
 }
 
+/* requests sent to the host so far (round trips; deferred sets and prefetched gets are none) */
+unsigned isolate_requests(fmi2Component c) { return c ? ((Proxy *)c)->seq : 0; }
+
 const char *isolate_op_name(int op) { return iso_name(2, op); }
 const char *isolate_op_name3(int op) { return iso_name(3, op); }
 

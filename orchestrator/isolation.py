@@ -149,6 +149,8 @@ def build():
     lib.isolate_failure.argtypes = [ctypes.c_void_p] + [ctypes.POINTER(ctypes.c_int)] * 4 \
         + [ctypes.POINTER(ctypes.c_double)]
     lib.isolate_failure.restype = ctypes.c_int
+    lib.isolate_requests.argtypes = [ctypes.c_void_p]
+    lib.isolate_requests.restype = ctypes.c_uint
     for name in ("isolate_op_name", "isolate_op_name3"):
         getattr(lib, name).argtypes = [ctypes.c_int]
         getattr(lib, name).restype = ctypes.c_char_p
@@ -288,6 +290,11 @@ class IsolatedInstance(FMUInstance):
         call = self._op_name(op.value)
         return how.value, code.value, call, (t.value if math.isfinite(t.value) else None), \
             pid.value
+
+    def requests(self):
+        """Round trips to the child so far (a macro step of inputs, doStep and outputs is
+        one)."""
+        return _STATE["lib"].isolate_requests(self.component) if self.instantiated else 0
 
     def _op_name(self, op):
         """The FMI function of a channel op (in crash reports)."""

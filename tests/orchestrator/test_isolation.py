@@ -362,3 +362,32 @@ def test_fmi3_state_is_forwarded_for_rollback(cs_fmus, isolated):
         inst.free_state(state)
     finally:
         inst.close()
+
+
+def test_a_macro_step_is_one_round_trip_in_both_fmi_versions(crash):
+    """Inputs, doStep and outputs of a macro step travel as one request to the child (the
+    SetReal/SetFloat64 values with the doStep, the outputs read with it), FMI 2.0 and 3.0
+    alike; a state save is one more."""
+    from fmpy import read_model_description
+
+    from orchestrator.isolation import isolated_class
+    path, _ = crash
+    md = read_model_description(str(path))
+    inst = isolated_class(md)("F", path, md)
+    try:
+        inst.instantiate()
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        u, y = 0, 1                                     # value references
+        before = inst.requests()
+        for k in range(100):
+            inst.set_real([u], [0.5 * k])
+            inst.do_step(0.01 * k, 0.01)
+            assert inst.get_real([y]) == [0.01 * k + 0.01 + 0.5 * k]
+        # the first get after the first step teaches the child what to read: one more
+        assert inst.requests() - before == 100 + 1
+        inst.free_state(inst.get_state())
+        assert inst.requests() - before == 100 + 1 + 2
+    finally:
+        inst.close()
