@@ -391,3 +391,41 @@ def test_a_macro_step_is_one_round_trip_in_both_fmi_versions(crash):
         assert inst.requests() - before == 100 + 1 + 2
     finally:
         inst.close()
+
+
+def test_serialised_state_round_trips_through_the_child(crash):
+    """FMU state serialisation is forwarded (FMI 2.0 and 3.0): a state serialised at t = 0.3
+    in the child, deserialised after more steps and set, puts the FMU back at t = 0.3."""
+    from fmpy import read_model_description
+
+    from orchestrator.isolation import isolated_class
+    path, _ = crash
+    md = read_model_description(str(path))
+    inst = isolated_class(md)("F", path, md)
+    v3 = md.fmiVersion == "3.0"
+    try:
+        inst.instantiate()
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        u, y = 0, 1
+        inst.set_real([u], [2.0])
+        for k in range(3):
+            inst.do_step(0.1 * k, 0.1)
+        at_03 = inst.get_real([y])
+        assert at_03 == [0.1 * 2 + 0.1 + 2.0]       # y = t + u after the step ending at 0.3
+        state = inst.get_state()
+        blob = (inst.fmu.serializeFMUState if v3 else inst.fmu.serializeFMUstate)(state)
+        inst.free_state(state)
+        assert len(blob) > 8
+        for k in range(3, 6):
+            inst.do_step(0.1 * k, 0.1)
+        assert inst.get_real([y]) != at_03
+        back = (inst.fmu.deserializeFMUState if v3 else inst.fmu.deSerializeFMUstate)(blob)
+        inst.set_state(back)
+        assert inst.get_real([y]) == at_03
+        inst.do_step(0.3, 0.1)                      # the FMU's own time is 0.3 again
+        assert inst.get_real([y]) == [0.3 + 0.1 + 2.0]
+        inst.free_state(back)
+    finally:
+        inst.close()

@@ -7,7 +7,7 @@
  *   where 0 fmi3DoStep of the first step ending after fail_time
  *         1 fmi3ExitInitializationMode
  *         2 fmi3GetFloat64 after that step
- * Its state can be saved and restored (the layer's fmi3Get/SetFMUState), so the
+ * Its state can be saved, restored (the layer's fmi3Get/SetFMUState) and serialised, so the
  * error-controlled master can roll it back.
  */
 #define NV 6
@@ -68,5 +68,37 @@ static fmi3Status model_step(Instance *c, double t, double h, double *reached, i
     }
     *reached = t + h;
     c->r[VR_Y] = t + h + c->r[VR_U];
+    return fmi3OK;
+}
+
+/* serialisation (the layer has none): the Instance's bytes, restored into a fresh copy */
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance i, fmi3FMUState s, size_t *n)
+{
+    (void)i; (void)s;
+    *n = sizeof(Instance);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance i, fmi3FMUState s, fmi3Byte b[], size_t n)
+{
+    if (n != sizeof(Instance) || !s) {
+        logmsg((Instance *)i, fmi3Error, "fmi3SerializeFMUState: %zu bytes, need %zu", n, sizeof(Instance));
+        return fmi3Error;
+    }
+    memcpy(b, s, sizeof(Instance));
+    return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance i, const fmi3Byte b[], size_t n, fmi3FMUState *s)
+{
+    Instance *copy;
+    if (n != sizeof(Instance)) {
+        logmsg((Instance *)i, fmi3Error, "fmi3DeserializeFMUState: %zu bytes, need %zu", n, sizeof(Instance));
+        return fmi3Error;
+    }
+    copy = (Instance *)malloc(sizeof(Instance));
+    if (!copy) return fmi3Error;
+    memcpy(copy, b, sizeof(Instance));
+    *s = copy;
     return fmi3OK;
 }

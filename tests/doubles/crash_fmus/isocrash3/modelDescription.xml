@@ -5,7 +5,7 @@
   description="FMI 3.0 CS crash injection: segfault, abort, exit, endless loop in doStep, initialisation or GetFloat64"
   generationTool="hand-written (Newt tests/doubles/crash_fmus)">
   <CoSimulation modelIdentifier="isocrash3" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true"
-    canSerializeFMUState="false" hasEventMode="false" mightReturnEarlyFromDoStep="false"/>
+    canSerializeFMUState="true" hasEventMode="false" mightReturnEarlyFromDoStep="false"/>
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="s"><BaseUnit s="1"/></Unit>
