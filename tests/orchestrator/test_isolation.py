@@ -1,7 +1,8 @@
 """Isolated components (orchestrator.isolation): an FMU in a child process.
 
 The crash double ``tests/doubles/crash_fmus/isocrash`` dies by a segmentation fault, abort(),
-exit(3) or an endless loop, in fmi2DoStep, fmi2ExitInitializationMode or fmi2GetReal. Run
+exit(3) or an endless loop, in fmi2DoStep, fmi2ExitInitializationMode or fmi2GetReal; its FMI
+3.0 twin ``isocrash3`` the same in fmi3DoStep, fmi3ExitInitializationMode or fmi3GetFloat64. Run
 isolated from the command line, each case must end with exit code 19 (ComponentCrashError), one
 line on stderr naming the component, the FMI call, the simulation time and the signal, the rows
 up to the last completed step in results.csv and a manifest saying 'failed' with the same facts.
@@ -20,8 +21,9 @@ import time
 import numpy as np
 import pytest
 
-from crash_fmus.crash_lib import crash_fmu, crash_system  # noqa: F401 (fixture)
-from orch_testlib import fmus  # noqa: F401 (fixture)
+from c_fmus.conftest_helpers import cs_fmus  # noqa: F401 (fixture)
+from crash_fmus.crash_lib import crash_fmu, crash_fmu3, crash_system  # noqa: F401 (fixture)
+from orch_testlib import fmus, write_ssp  # noqa: F401 (fixture)
 from orchestrator import ComponentCrashError, SimulationError, simulate
 from orchestrator.cli import EXIT_CODES
 from orchestrator.isolation import ANNOTATION_TYPE
@@ -46,6 +48,19 @@ WHERE = {
 }
 
 
+# the crash double's calls in FMI 3.0 (WHERE names their FMI 2.0 functions)
+FMI3_CALLS = {"fmi2DoStep": "fmi3DoStep", "fmi2GetReal": "fmi3GetFloat64",
+              "fmi2ExitInitializationMode": "fmi3ExitInitializationMode"}
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def crash(request):
+    """``(crash double of that FMI version, its name of an FMI 2.0 call)``."""
+    if request.param == 2:
+        return request.getfixturevalue("crash_fmu"), lambda name: name
+    return request.getfixturevalue("crash_fmu3"), lambda name: FMI3_CALLS.get(name, name)
+
+
 @pytest.fixture(scope="module")
 def osc(fmus):
     return fmus["orchtest_oscillator"]
@@ -64,13 +79,15 @@ def _rows(out):
 
 @pytest.mark.parametrize("where", list(WHERE))
 @pytest.mark.parametrize("fault", list(CAUSES))
-def test_crash_of_an_isolated_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, crash_fmu,
+def test_crash_of_an_isolated_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, crash,
                                                                      fault, where):
+    crash_fmu, named = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault=fault, where=where)
     extra = ["--isolate", "F"] + (["--call-timeout", str(TIMEOUT)] if fault == "hang" else [])
     p = _run_cli(ssp, tmp_path / "out", *extra)
     sig, cause = CAUSES[fault]
     call, sent_with, t, nrows = WHERE[where]
+    call, sent_with = named(call), named(sent_with)
     assert p.returncode == EXIT_CODES["ComponentCrashError"] == 19, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error[ComponentCrashError]: "), p.stderr
@@ -111,9 +128,10 @@ def _osc(out):
     return [float(r[1 + col]) for r in _rows(out)[:-1]]
 
 
-def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash_fmu):
+def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash):
     """No fault: same bits in-process and isolated, fixed step and error-controlled (the
     double can get/set its state, and isolation forwards that)."""
+    crash_fmu, _ = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="none")
     for kw in ({"step": H}, {"step": 0.01, "tolerance": 1e-4}):
         a = simulate(ssp, stop_time=1.0, progress=False, **kw)
@@ -126,12 +144,14 @@ def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash_f
             assert "F" not in b.manifest["adaptive"]["cannot_roll_back"]
 
 
-def test_crash_through_the_api_raises_with_the_partial_result(tmp_path, osc, crash_fmu):
+def test_crash_through_the_api_raises_with_the_partial_result(tmp_path, osc, crash):
+    crash_fmu, named = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="segv")
     with pytest.raises(ComponentCrashError) as info:
         simulate(ssp, stop_time=1.0, step=H, progress=False, isolate="all")
     e = info.value
-    assert (e.component, e.call, e.signal, e.exit_code) == ("F", "fmi2DoStep", "SIGSEGV", 19)
+    assert (e.component, e.call, e.signal, e.exit_code) == \
+        ("F", named("fmi2DoStep"), "SIGSEGV", 19)
     assert e.result.status == "failed"
     assert len(e.result.time) == 6 and e.result.time[-1] == pytest.approx(0.5)
     # the process that ran the crash goes on: a new run in it works
@@ -161,13 +181,17 @@ def test_bad_isolation_requests_are_refused_by_name(tmp_path, osc, crash_fmu):
         simulate(ssp, stop_time=1.0, step=H, progress=False, isolate=["F"], call_timeout=-1)
 
 
-@pytest.fixture(scope="module")
-def native_ssp(tmp_path_factory):
+@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
+def native_ssp(request, tmp_path_factory):
+    """The front suspension over the native twins of one FMI version."""
     import build_native
     from newt_cosim.ssp import pack as ssp_pack
     out = tmp_path_factory.mktemp("iso_native")
-    natives = build_native.build_all(out / "fmus", skip_win64=True)
-    return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-native.ssp")
+    if request.param == 2:
+        natives = build_native.build_all(out / "fmus", skip_win64=True)
+        return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-native.ssp")
+    natives = build_native.build_all_fmi3(out / "fmus", skip_win64=True)
+    return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-fmi3.ssp")
 
 
 @pytest.mark.parametrize("kw", [{"step": 1e-3}, {"step": 1e-3, "tolerance": 1e-3}],
@@ -179,12 +203,15 @@ def test_native_newt_set_isolated_gives_identical_bits(native_ssp, kw):
     assert a.time.tobytes() == b.time.tobytes()
     assert np.array_equal(a.data, b.data) and a.data.tobytes() == b.data.tobytes()
     assert set(b.manifest["settings"]["isolated"]) == set(b.manifest["fmus"])
+    kinds = {f["kind"] for f in b.manifest["fmus"].values()}
+    assert kinds == ({"fmi3-cs"} if native_ssp.stem.endswith("fmi3") else {"fmi2-cs"})
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash_fmu, sig):
+def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash, sig):
     """No call timeout: SIGTERM/SIGINT while the isolated FMU loops forever in fmi2DoStep
     ends the run as interrupted (exit 130), the steps before the hang kept."""
+    crash_fmu, named = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="hang")
     out = tmp_path / "out"
     cmd = [PY, "-m", "orchestrator", "run", str(ssp), "--step", str(H), "--stop-time", "1",
@@ -201,26 +228,29 @@ def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash_f
         if p.poll() is None:
             p.kill()
     assert p.returncode == EXIT_CODES["SimulationInterrupted"], err
-    assert f"interrupted by {sig.name} while component 'F' was in fmi2DoStep" in err
+    assert f"interrupted by {sig.name} while component 'F' was in {named('fmi2DoStep')}" in err
     m = json.loads((out / "manifest.json").read_text())
     assert m["status"] == "interrupted" and m["last_good_time"] == pytest.approx(0.5)
     assert len(_rows(out)) == 6
 
 
 def test_kinds_the_proxy_does_not_forward_are_refused_by_name():
-    """FMI 3.0 and Model Exchange components cannot be isolated (yet): a clear refusal before
-    anything is loaded, naming the component and its kind."""
+    """Model Exchange components cannot be isolated (yet): a clear refusal before anything is
+    loaded, naming the component and its kind; FMI 2.0 and 3.0 co-simulation pass."""
     from types import SimpleNamespace
 
     from orchestrator import FMUError
     from orchestrator.isolation import check_isolatable
-    for version, cs, kind in (("3.0", object(), "FMI 3.0 co-simulation"),
+    for version, cs, kind in (("3.0", None, "FMI 3.0 model exchange"),
                               ("2.0", None, "FMI 2.0 model exchange")):
         comp = SimpleNamespace(name="G", model_description=SimpleNamespace(
             fmiVersion=version, coSimulation=cs))
         with pytest.raises(FMUError, match=rf"component 'G' cannot be isolated: .*FMI 2\.0 "
-                                           rf"co-simulation only, this is {kind}"):
+                                           rf"and 3\.0 co-simulation only, this is {kind}"):
             check_isolatable(comp)
+    for version in ("2.0", "3.0"):
+        check_isolatable(SimpleNamespace(name="G", model_description=SimpleNamespace(
+            fmiVersion=version, coSimulation=object())))
 
 
 def test_bad_isolation_annotation_names_file_and_component(tmp_path, osc, crash_fmu):
@@ -254,3 +284,148 @@ def test_study_row_of_a_crashed_isolated_run_names_the_cause(tmp_path, osc, cras
     assert ok["status"] == "ok"
     assert ok["max(F.y)"] == pytest.approx(max(k * H + math.cos((k - 1) * H)
                                                for k in range(1, 11)), rel=1e-9)
+
+
+# ------------------------------------------------------------------ FMI 3.0 co-simulation
+
+FMI3_KINDS = ["f32", "f64", "i8", "u8", "i16", "u16", "i32", "u32", "i64", "u64", "bool"]
+FMI3_CASES = {
+    "stair": ([("A", "fmi3_stair", [], "")], [], {"step": 0.1}, ["A.period=0.07"]),
+    "gain": ([("A", "fmi3_gain", [], "")], [], {"step": 0.01}, ["A.u=1.5", "A.k=-3"]),
+    "gain-adaptive": ([("A", "fmi3_gain", [], "")], [], {"step": 0.01, "tolerance": 1e-4},
+                      ["A.u=1.5"]),
+    "early": ([("A", "fmi3_early", [], "")], [], {"step": 0.1}, ["A.period=0.27"]),
+    "terminate": ([("A", "fmi3_terminate", [], "")], [], {"step": 0.01}, []),
+    "types": ([("A", "fmi3_types", [], ""), ("B", "fmi3_types", [], "")],
+              [("A", f"y_{k}", "B", f"u_{k}") for k in FMI3_KINDS], {"step": 0.1},
+              ["A.label=hello", "B.blob=0a0b", "A.u_i8=-128", "A.u_u64=41"]),
+}
+
+
+@pytest.mark.parametrize("case", list(FMI3_CASES))
+def test_fmi3_doubles_isolated_give_the_in_process_bits(cs_fmus, tmp_path, case):
+    """Every FMI 3.0 double through the proxy: the same records bit for bit (every scalar
+    type, String and Binary parameters, events inside a step), the same early returns (the
+    out-arguments earlyReturn and lastSuccessfulTime forwarded), the same FMU-requested end
+    (terminateSimulation forwarded), error-controlled with the state saved every step."""
+    components, connections, kw, overrides = FMI3_CASES[case]
+    ssp = write_ssp(tmp_path / case, components, connections, fmus=cs_fmus)
+    a = simulate(ssp, stop_time=1.0, record="all", overrides=overrides, progress=False, **kw)
+    b = simulate(ssp, stop_time=1.0, record="all", overrides=overrides, progress=False,
+                 isolate="all", **kw)
+    assert a.status == b.status == "ok" and a.names == b.names and len(a.time) > 5
+    assert a.time.tobytes() == b.time.tobytes() and a.data.tobytes() == b.data.tobytes()
+    assert set(b.manifest["settings"]["isolated"]) == {c[0] for c in components}
+    assert b.manifest["fmus"]["A"]["kind"] == "fmi3-cs"
+    for key in ("early_returns", "ended_by"):
+        assert a.manifest.get(key) == b.manifest.get(key), key
+    if case == "early":
+        assert b.manifest["early_returns"] == {"A": 3}        # at 0.27, 0.54, 0.81
+    if case == "terminate":
+        assert b.manifest["ended_by"]["component"] == "A"
+        assert b.manifest["ended_by"]["time"] == pytest.approx(0.5)
+    if case == "types":       # A's outputs are its inputs plus one, B's A's plus one
+        assert b["A.y_u64"][-1] == 42 and b["B.y_u64"][-1] == 43
+        assert b["A.y_i8"][-1] == -127 and b["B.n_label"][-1] == 4
+        assert b["A.n_label"][-1] == 5 and b["B.blob_sum"][-1] == 21
+
+
+@pytest.mark.parametrize("isolated", [False, True], ids=["in-process", "isolated"])
+def test_fmi3_state_is_forwarded_for_rollback(cs_fmus, isolated):
+    """fmi3_gain (x += u h per step): a state saved at t = 0.1 and restored after a step undoes
+    that step, in-process and isolated alike (what the error-controlled master's rollback
+    does)."""
+    from fmpy import read_model_description
+
+    from orchestrator.fmi3_instance import FMI3Instance
+    from orchestrator.isolation import IsolatedFMI3Instance
+    path = cs_fmus["fmi3_gain"]
+    cls = IsolatedFMI3Instance if isolated else FMI3Instance
+    inst = cls("G", path, read_model_description(str(path)))
+    assert getattr(inst, "isolated", False) is isolated
+    try:
+        inst.instantiate()
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        u, x = 0, 3                                     # value references
+        inst.set_real([u], [1.5])
+        inst.do_step(0.0, 0.1)
+        state = inst.get_state()
+        inst.do_step(0.1, 0.1)
+        assert inst.get_real([x]) == [1.5 * 0.1 + 1.5 * 0.1]
+        inst.set_state(state)
+        assert inst.get_real([x]) == [1.5 * 0.1]
+        inst.set_real([u], [-2.0])
+        inst.do_step(0.1, 0.1)
+        assert inst.get_real([x]) == [1.5 * 0.1 - 2.0 * 0.1]
+        inst.free_state(state)
+    finally:
+        inst.close()
+
+
+def test_a_macro_step_is_one_round_trip_in_both_fmi_versions(crash):
+    """Inputs, doStep and outputs of a macro step travel as one request to the child (the
+    SetReal/SetFloat64 values with the doStep, the outputs read with it), FMI 2.0 and 3.0
+    alike; a state save is one more."""
+    from fmpy import read_model_description
+
+    from orchestrator.isolation import isolated_class
+    path, _ = crash
+    md = read_model_description(str(path))
+    inst = isolated_class(md)("F", path, md)
+    try:
+        inst.instantiate()
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        u, y = 0, 1                                     # value references
+        before = inst.requests()
+        for k in range(100):
+            inst.set_real([u], [0.5 * k])
+            inst.do_step(0.01 * k, 0.01)
+            assert inst.get_real([y]) == [0.01 * k + 0.01 + 0.5 * k]
+        # the first get after the first step teaches the child what to read: one more
+        assert inst.requests() - before == 100 + 1
+        inst.free_state(inst.get_state())
+        assert inst.requests() - before == 100 + 1 + 2
+    finally:
+        inst.close()
+
+
+def test_serialised_state_round_trips_through_the_child(crash):
+    """FMU state serialisation is forwarded (FMI 2.0 and 3.0): a state serialised at t = 0.3
+    in the child, deserialised after more steps and set, puts the FMU back at t = 0.3."""
+    from fmpy import read_model_description
+
+    from orchestrator.isolation import isolated_class
+    path, _ = crash
+    md = read_model_description(str(path))
+    inst = isolated_class(md)("F", path, md)
+    v3 = md.fmiVersion == "3.0"
+    try:
+        inst.instantiate()
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        u, y = 0, 1
+        inst.set_real([u], [2.0])
+        for k in range(3):
+            inst.do_step(0.1 * k, 0.1)
+        at_03 = inst.get_real([y])
+        assert at_03 == [0.1 * 2 + 0.1 + 2.0]       # y = t + u after the step ending at 0.3
+        state = inst.get_state()
+        blob = (inst.fmu.serializeFMUState if v3 else inst.fmu.serializeFMUstate)(state)
+        inst.free_state(state)
+        assert len(blob) > 8
+        for k in range(3, 6):
+            inst.do_step(0.1 * k, 0.1)
+        assert inst.get_real([y]) != at_03
+        back = (inst.fmu.deserializeFMUState if v3 else inst.fmu.deSerializeFMUstate)(blob)
+        inst.set_state(back)
+        assert inst.get_real([y]) == at_03
+        inst.do_step(0.3, 0.1)                      # the FMU's own time is 0.3 again
+        assert inst.get_real([y]) == [0.3 + 0.1 + 2.0]
+        inst.free_state(back)
+    finally:
+        inst.close()
