@@ -145,6 +145,13 @@ class FMI3Instance(FMUInstance):
     def terminate(self):
         self._call("fmi3Terminate")
 
+    RESET = "fmi3Reset"
+
+    def reset(self):
+        super().reset()
+        self._experiment = (None, 0.0, None)
+        self.early_returns = 0
+
     def requested_termination(self):
         return self.terminated_at
 

@@ -300,6 +300,28 @@ class FMUInstance:
     def terminate(self):
         self._call("fmi2Terminate")
 
+    def reset(self):
+        """Bring an instance that finished a run cleanly back to the state right after
+        :meth:`instantiate`, for another run in this process (:mod:`orchestrator.reuse`):
+        ``fmi2Reset`` / ``fmi3Reset``, or, for an FMU with structural parameters (which only
+        a new instance takes), a new instance from the library already loaded. The per-run
+        record (log, time, termination) starts afresh. Raises FMUError if the FMU refuses."""
+        if not self.instantiated or self.failed_status is not None:
+            raise FMUError(f"component '{self.name}' cannot be reset after a failure",
+                           component=self.name)
+        if any(v.causality == "structuralParameter" for v in self.md.modelVariables):
+            self._free_instance()
+            self.instantiated = False
+            self.instantiate()
+        else:
+            self._call(self.RESET)
+        self.log_lines.clear()
+        self.log_records.clear()
+        self.n_logged = 0
+        self.time = self.terminated_at = self.breadcrumbs = None
+
+    RESET = "fmi2Reset"
+
     # the component's state for a rollback (raw entry points: FMPy's wrappers cost more than
     # the master's whole step)
     def get_state(self, t=None):

@@ -29,7 +29,6 @@ from .errors import (
 from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
 from .isolation import resolve as resolve_isolation
-from .loader import instantiate
 from .me_settings import resolve_integrator_tolerance
 from .multirate import resolve_steps
 from .observers import (
@@ -39,12 +38,13 @@ from .observers import (
     write_manifest,
     write_mat,
 )
+from .reuse import RunCache, give_back, take_instance
 from .schema import check_schema
 from .sources import make_sources
 from .ssd import read_ssd
 from .ssp import open_ssp
 from .supervisor import Abandoned, Flusher, RunState, abandon, supervise
-from .system import load_system, parse_overrides, select_variables
+from .system import load_system, parse_overrides, select_variables, with_overrides
 
 log = logging.getLogger("orchestrator")
 
@@ -220,7 +220,7 @@ def simulate(ssp_path, stop_time=None, step=None, algorithm="jacobi", extrapolat
     """
     wall0 = _time.perf_counter()
     with open_ssp(ssp_path, cache=cache) as pkg:
-        ssd, system = _open_system(pkg, parameter_set, overrides)
+        ssd, system = _open_system(pkg, parameter_set, overrides, cache)
         isolated = resolve_isolation(system, isolate, call_timeout)
         t0 = start_time if start_time is not None else (ssd.start_time or 0.0)
         t1 = stop_time if stop_time is not None else ssd.stop_time
@@ -311,12 +311,21 @@ def _simulate_adaptive(pkg, system, ssp_path, algorithm, extrapolation, t0, t1, 
     return _run(system, pkg, manifest, recorded, sources, settings, wall0)
 
 
-def _open_system(pkg, parameter_set, overrides):
-    """Parse (defused XML), schema-check and resolve the system of an opened SSP."""
-    shown = pkg.display(pkg.ssd_path)
-    check_schema(pkg.ssd_path, "ssd", display=shown)
-    ssd = read_ssd(pkg.ssd_path, display=shown)
-    return ssd, load_system(ssd, pkg, parameter_set, overrides)
+def _open_system(pkg, parameter_set, overrides, cache=None):
+    """Parse (defused XML), schema-check and resolve the system of an opened SSP; with a
+    :class:`~orchestrator.reuse.RunCache`, the checked system of an earlier run of this
+    process, with this run's overrides."""
+    def load():
+        shown = pkg.display(pkg.ssd_path)
+        check_schema(pkg.ssd_path, "ssd", display=shown)
+        ssd = read_ssd(pkg.ssd_path, display=shown)
+        return ssd, load_system(ssd, pkg, parameter_set)
+
+    if isinstance(cache, RunCache):
+        ssd, system = cache.system(pkg, parameter_set, load)
+    else:
+        ssd, system = load()
+    return ssd, with_overrides(system, overrides)
 
 
 def prepare_out_dir(out_dir):
@@ -457,14 +466,15 @@ def _execute(system, manifest, recorded, sources, settings, run):
         manifest["settings"]["isolated"] = settings.isolate or {}
         for c in system.components:
             crumbs.mark("loading", c.name)
-            inst = instantiate(c, cache=settings.cache, isolate=settings.isolate,
-                               integrator_tolerance=settings.integrator_tolerance)
+            inst = take_instance(c, settings.cache, settings.isolate,
+                                 settings.integrator_tolerance)
             inst.breadcrumbs = crumbs
             instances.append(inst)
             stop.check(t0)
         for inst in instances:
-            crumbs.mark("instantiating", inst.name, "fmi2Instantiate")
-            inst.instantiate()
+            if not inst.instantiated:      # a kept instance (orchestrator.reuse) already is
+                crumbs.mark("instantiating", inst.name, "fmi2Instantiate")
+                inst.instantiate()
         stop.check(t0)
         if settings.adaptive is not None:
             crumbs.mark("initialising")
@@ -542,12 +552,10 @@ def _execute(system, manifest, recorded, sources, settings, run):
             manifest["model_exchange"] = me
         run.early = {inst.name: inst.early_returns for inst in instances
                      if getattr(inst, "early_returns", 0)}
+        clean = error is None and run.ended is None and not run.abandoned
         for inst in instances:
             crumbs.mark("freeing", inst.name)
-            try:
-                inst.close(terminate=error is None or inst.failed_status is None)
-            except Exception as exc:   # freeing must not mask the run's own result
-                log.error("freeing component '%s' failed: %s", inst.name, exc)
+            give_back(inst, settings.cache, clean, failed=error is not None)
         crumbs.mark("finished")
         if not run.abandoned:
             run.error, run.n_done, run.logs = error, n_done, logs

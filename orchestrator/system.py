@@ -459,6 +459,19 @@ def load_system(ssd, package, parameter_set=None, overrides=None):
                   None if parameter_set is None else str(parameter_set))
 
 
+def with_overrides(system, overrides):
+    """A copy of a checked system (loaded without overrides) with ``overrides`` applied last,
+    checked as :func:`load_system` checks them; ``system`` itself is not changed."""
+    pairs = parse_overrides(overrides)
+    if not pairs:
+        return system
+    params = dict(system.parameters)
+    for name, value in pairs:
+        _apply(params, system.components, system.units, name, value, None, "override",
+               f"override '{name}'")
+    return dataclasses.replace(system, parameters=params)
+
+
 def _resource(package, uri):
     """Path of a resource, or None if it does not exist (or is not a file)."""
     try:
