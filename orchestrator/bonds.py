@@ -12,7 +12,6 @@ Declared with ``--power-bond A.F:B.v`` or an SSD annotation
 velocity="B.v"/></ssc:Annotation>`` on the system.
 """
 
-from defusedxml import ElementTree as DET
 
 from .errors import ParameterError, SSPError
 
@@ -22,10 +21,7 @@ _NS_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 
 def ssd_bonds(ssd):
     """``['A.F:B.v', ...]`` from the SSD's powerBonds annotations (anywhere in the file)."""
-    try:
-        root = DET.parse(str(ssd.path), forbid_dtd=True).getroot()
-    except (OSError, DET.ParseError) as exc:    # read_ssd parsed it already: unlikely
-        raise SSPError(f"cannot re-read the SSD for annotations: {exc}", file=ssd.path) from None
+    root = ssd.annotation_root()
     out = []
     for ann in root.iter(f"{{{_NS_SSC}}}Annotation"):
         if ann.get("type") != ANNOTATION_TYPE:

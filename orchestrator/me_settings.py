@@ -60,13 +60,9 @@ def _me_name(name, me, system):
 
 def ssd_tolerances(ssd):
     """``{component: rtol}`` from the SSD's ``org.orchestrator.integrator`` annotations."""
-    from defusedxml import ElementTree as DET
 
     from .multirate import _NS_SSC, _NS_SSD
-    try:
-        root = DET.parse(str(ssd.path), forbid_dtd=True).getroot()
-    except (OSError, DET.ParseError) as exc:   # read_ssd parsed it already: unlikely
-        raise SSPError(f"cannot re-read the SSD for annotations: {exc}", file=ssd.path) from None
+    root = ssd.annotation_root()
     out = {}
     for comp in root.iter(f"{{{_NS_SSD}}}Component"):
         name = comp.get("name")

@@ -25,8 +25,6 @@ whole number of every component's steps.
 
 import math
 
-from defusedxml import ElementTree as DET
-
 from .errors import ParameterError, SimulationError, SSPError
 from .loader import capabilities_of
 
@@ -56,10 +54,7 @@ def fixed_step(component):
 
 def ssd_steps(ssd):
     """``{component name: step in s}`` from the SSD's communicationStep annotations."""
-    try:
-        root = DET.parse(str(ssd.path), forbid_dtd=True).getroot()
-    except (OSError, DET.ParseError) as exc:   # read_ssd parsed it already: unlikely
-        raise SSPError(f"cannot re-read the SSD for annotations: {exc}", file=ssd.path) from None
+    root = ssd.annotation_root()
     out = {}
     for comp in root.iter(f"{{{_NS_SSD}}}Component"):
         name = comp.get("name")

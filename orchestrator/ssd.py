@@ -106,6 +106,21 @@ class SSD:
     annotations: list = dataclasses.field(default_factory=list)
     # (type, element) of the ssd:DefaultExperiment's annotations: a run's default settings
     experiment_annotations: list = dataclasses.field(default_factory=list)
+    _root: object = dataclasses.field(default=None, repr=False, compare=False)
+
+    def annotation_root(self):
+        """The SSD's XML root (defused) for the readers of its ``org.orchestrator.*``
+        annotations; parsed once per SSD, so a system kept between runs
+        (:mod:`orchestrator.reuse`) does not parse its file again."""
+        if self._root is None:
+            from defusedxml import ElementTree as DET
+
+            try:
+                self._root = DET.parse(str(self.path), forbid_dtd=True).getroot()
+            except (OSError, DET.ParseError) as exc:   # read_ssd parsed it already: unlikely
+                raise SSPError(f"cannot re-read the SSD for annotations: {exc}",
+                               file=self.path) from None
+        return self._root
 
 
 def _err(message, path, el=None, where=None, cls=SSPError):
