@@ -34,7 +34,8 @@ def sweep_main(args) -> int:
         res = run_study(study, args.out, scheduler=args.scheduler, max_workers=args.max_workers,
                         keep_runs=args.keep_runs, serial=args.serial,
                         retry_failed=args.retry_failed, progress=not args.quiet,
-                        plots=not args.no_plots, connect_timeout=args.connect_timeout)
+                        plots=not args.no_plots, connect_timeout=args.connect_timeout,
+                        batch_size=args.batch_size)
     except (StudyError, ValueError) as exc:
         print(f"error[{type(exc).__name__}]: {exc}", file=sys.stderr)
         return 2
@@ -72,6 +73,8 @@ def add_parser(subparsers, default_application: str = "generic") -> None:
     p.add_argument("--max-workers", type=int, default=None, metavar="N",
                    help="LocalCluster worker processes (default: CPU count); with --scheduler: "
                         "at most N runs in flight")
+    p.add_argument("--batch-size", type=int, default=None, metavar="N",
+                   help="runs per Dask task (default: about 8 tasks per worker, at most 16)")
     p.add_argument("--serial", action="store_true", help="no Dask: run in this process")
     p.add_argument("--keep-runs", action="store_true", help="keep every run folder in DIR/runs/")
     p.add_argument("--retry-failed", action="store_true", help="rerun failed runs on resume")

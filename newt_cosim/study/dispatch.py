@@ -11,7 +11,7 @@ import time
 from .application import load_application
 from .errors import ClusterError
 from .table import STATUS_CRASHED
-from .worker import close_worker_cache, crash_cause, execute_run
+from .worker import close_worker_cache, crash_cause, execute_batch, execute_run
 
 #: Dask settings for the LocalCluster's workers. A run is one long CPU-bound task in the
 #: worker's compute thread; every wake-up of the worker's other threads takes the GIL from it.
@@ -78,18 +78,21 @@ def _connect(scheduler: str, timeout: float):
 def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
               max_workers: int | None = None, serial: bool = False, client=None,
               progress: bool = True, connect_timeout: float = 30.0,
-              crash_dir: str | None = None) -> dict:
+              crash_dir: str | None = None, batch_size: int | None = None) -> dict:
     """Execute ``tasks`` with :func:`execute_run` and pass each row to ``on_result``.
 
     ``serial``: in this process, one after the other. Otherwise a Dask ``client`` (given), a
     scheduler address, or a new LocalCluster of ``max_workers`` (default: CPU count) worker
-    processes with one thread each. A worker that dies (e.g. a segfault in an FMU) gives a
-    ``crashed`` row; on workers sharing this file system (not ``scheduler``) each run keeps
-    a crash record in ``crash_dir`` and the row names the component, FMI call, time and
-    signal (:func:`~.worker.crash_cause`), the run is not retried (our LocalCluster:
-    :data:`SCHEDULER_CONFIG`), and runs that had not started on the dead worker are
-    submitted again. Returns timing info: ``cluster_start_s`` (cluster started or
-    connected, workers warmed up by :func:`warm_up`), ``run_s``, ``workers``.
+    processes with one thread each, ``batch_size`` runs per Dask task (default
+    :func:`auto_batch_size`; :func:`~.worker.execute_batch`). A worker that dies (e.g. a
+    segfault in an FMU) gives a ``crashed`` row for the run it was in; on workers sharing
+    this file system (not ``scheduler``) each run keeps a crash record in ``crash_dir`` and
+    the row names the component, FMI call, time and signal (:func:`~.worker.crash_cause`),
+    the run is not retried (our LocalCluster: :data:`SCHEDULER_CONFIG`), and the batch's
+    other runs, and batches that had only been queued on the dead worker, are submitted
+    again (:func:`_after_failure`). Returns timing info: ``cluster_start_s`` (cluster
+    started or connected, workers warmed up by :func:`warm_up`), ``run_s``, ``workers``,
+    ``batch_size``.
 
     Raises
     ------
@@ -97,6 +100,8 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
         The scheduler cannot be reached within ``connect_timeout`` s, its address is malformed,
         it has no workers, or the LocalCluster cannot start. No run has started then.
     """
+    if batch_size is not None and not (isinstance(batch_size, int) and batch_size >= 1):
+        raise ValueError(f"batch size must be a whole number >= 1, not {batch_size!r}")
     info = {"cluster_start_s": 0.0, "run_s": 0.0, "workers": 1}
     bar = None
     try:
@@ -149,40 +154,35 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
             if remote and tasks:   # workers may not see our files: ship the SSP once
                 with open(tasks[0]["system"], "rb") as fh:
                     data = client.scatter(fh.read(), broadcast=True)
-            limit = max_workers if (remote and max_workers) else len(tasks)
             if crash_dir is not None and not remote:
                 tasks = [{**tk, "breadcrumbs": os.path.join(crash_dir, tk["key"])}
                          for tk in tasks]
-            pending = iter(tasks)
+            size = batch_size or auto_batch_size(len(tasks), info["workers"])
+            info["batch_size"] = size
+            pending = iter(_chunks(tasks, size))
+            limit = max_workers if (remote and max_workers) else len(tasks)
             by_future, tries = {}, {}
 
-            def submit(task):
-                n = tries[task["key"]] = tries.get(task["key"], 0) + 1
-                key = f"run-{task['key']}" + (f"-{n}" if n > 1 else "")
-                fut = client.submit(execute_run, task, data, pure=False, key=key)
-                by_future[fut.key] = task
+            def submit(batch):
+                ident = batch[0]["key"] + (f"+{len(batch) - 1}" if len(batch) > 1 else "")
+                n = tries[ident] = tries.get(ident, 0) + 1
+                key = f"runs-{ident}" + (f"-{n}" if n > 1 else "")
+                fut = client.submit(execute_batch, batch, data, pure=False, key=key)
+                by_future[fut.key] = (batch, ident)
                 return fut
 
-            ac = as_completed([submit(tk) for tk in itertools.islice(pending, limit)])
+            ac = as_completed([submit(b) for b in itertools.islice(pending, limit)])
             for fut in ac:
-                task = by_future.pop(fut.key)
+                batch, ident = by_future.pop(fut.key)
                 try:
-                    row = fut.result()
+                    rows = fut.result()
                 except Exception as exc:  # noqa: BLE001 - KilledWorker and friends
-                    cause = crash_cause(task.get("breadcrumbs"))
-                    if (cause is None and task.get("breadcrumbs")
-                            and type(exc).__name__ == "KilledWorker"
-                            and tries[task["key"]] <= REQUEUE):
-                        ac.add(submit(task))   # it was only queued on the worker that died
-                        continue
-                    error = f"{cause} [{type(exc).__name__}]" if cause else \
-                        f"{type(exc).__name__}: {exc}"
-                    row = {"run": task["index"], "key": task["key"], **task["run"]["params"],
-                           "status": STATUS_CRASHED, "error": error,
-                           "notes": "", "worker": "", "wall_time_s": math.nan,
-                           **{k: math.nan for k in task["kpis"]}}
-                on_result(row)
-                bar and bar.update(1)
+                    rows, again = _after_failure(batch, exc, tries[ident])
+                    for b in again:
+                        ac.add(submit(b))
+                for row in rows:
+                    on_result(row)
+                    bar and bar.update(1)
                 nxt = next(pending, None)
                 if nxt is not None:
                     ac.add(submit(nxt))
@@ -205,6 +205,51 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
     finally:
         if bar:
             bar.close()
+
+
+#: most runs in one Dask task: enough to pay the scheduling round trip once for many short
+#: runs, few enough that the journal, the progress bar and the load balance stay fine-grained
+MAX_BATCH = 16
+
+
+def auto_batch_size(n_runs: int, workers: int) -> int:
+    """Runs per Dask task: about eight tasks per worker, at most :data:`MAX_BATCH` runs."""
+    return max(1, min(MAX_BATCH, math.ceil(n_runs / (8 * max(1, workers)))))
+
+
+def _chunks(tasks, size):
+    for i in range(0, len(tasks), size):
+        yield tasks[i:i + size]
+
+
+def crashed_row(task, error) -> dict:
+    return {"run": task["index"], "key": task["key"], **task["run"]["params"],
+            "status": STATUS_CRASHED, "error": error, "notes": "", "worker": "",
+            "wall_time_s": math.nan, **{k: math.nan for k in task["kpis"]}}
+
+
+def _after_failure(batch, exc, tries):
+    """``(rows, batches to submit again)`` for a batch whose task failed (its worker died).
+
+    The runs' crash records name the run that was in the worker when it died: that run gets
+    a ``crashed`` row with the cause and is not run again; the other runs of the batch
+    (finished ones, whose rows died with the worker, and those not started) are submitted
+    again as one batch. Without a record: a batch that was only queued on the dead worker
+    (our LocalCluster, KilledWorker) is submitted again up to :data:`REQUEUE` times; a batch of
+    several runs otherwise is split into single runs, so that the one at fault is found; a
+    single run gets a ``crashed`` row with Dask's error."""
+    causes = {t["key"]: crash_cause(t.get("breadcrumbs")) for t in batch}
+    hit = [t for t in batch if causes[t["key"]]]
+    if hit:
+        rows = [crashed_row(t, f"{causes[t['key']]} [{type(exc).__name__}]") for t in hit]
+        rest = [t for t in batch if not causes[t["key"]]]
+        return rows, ([rest] if rest else [])
+    if (batch[0].get("breadcrumbs") and type(exc).__name__ == "KilledWorker"
+            and tries <= REQUEUE):
+        return [], [batch]
+    if len(batch) > 1:
+        return [], [[t] for t in batch]
+    return [crashed_row(batch[0], f"{type(exc).__name__}: {exc}")], []
 
 
 def _bar(total, progress):

@@ -78,8 +78,9 @@ def plan_runs(study: Study, out_dir=None, keep_runs: bool = False) -> list[dict]
 def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: int | None = None,
               keep_runs: bool = False, serial: bool = False, retry_failed: bool = False,
               progress: bool = True, plots: bool = True, client=None,
-              connect_timeout: float = 30.0) -> StudyResult:
-    """Run (or resume) a study into ``out_dir``; see the module docstring for the layout."""
+              connect_timeout: float = 30.0, batch_size: int | None = None) -> StudyResult:
+    """Run (or resume) a study into ``out_dir``; see the module docstring for the layout.
+    ``batch_size``: runs per Dask task (default: :func:`~.dispatch.auto_batch_size`)."""
     out_dir = Path(out_dir)
     tasks = plan_runs(study, out_dir, keep_runs)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -108,7 +109,7 @@ def run_study(study: Study, out_dir, scheduler: str | None = None, max_workers: 
 
         timing = run_tasks(todo, on_result, scheduler=scheduler, max_workers=max_workers,
                            serial=serial, client=client, progress=progress,
-                           connect_timeout=connect_timeout,
+                           connect_timeout=connect_timeout, batch_size=batch_size,
                            crash_dir=str((out_dir / ".crashes").resolve())) if todo else {}
     rows = []
     for t in tasks:

@@ -1,4 +1,6 @@
-"""One run in a worker process: expand, simulate, KPIs; the process's SSP and extraction caches."""
+"""Runs in a worker process: expand, simulate, KPIs; a batch of runs per task; the process's
+SSP copy and its :class:`~orchestrator.reuse.RunCache` (extracted folders, checked systems and
+reset FMU instances kept between the runs of a study)."""
 
 from __future__ import annotations
 
@@ -15,22 +17,22 @@ from .expressions import generic_kpi
 from .table import STATUS_FAILED, STATUS_OK
 
 _SSP_CACHE: dict[str, str] = {}
-# this process's extracted SSP/FMU folders, reused by every run of a study (created by the
-# first run, removed by close_worker_cache at the end of the study)
+# this process's RunCache, reused by every run of a study (created by the first run, closed by
+# close_worker_cache at the end of the study: instances freed, folders removed)
 _EXTRACTION: list = []
 
 
 def _extraction_cache():
-    from orchestrator import ExtractionCache
+    from orchestrator.reuse import RunCache
 
     if not _EXTRACTION or _EXTRACTION[0].closed:
-        _EXTRACTION[:] = [ExtractionCache()]
+        _EXTRACTION[:] = [RunCache()]
     return _EXTRACTION[0]
 
 
 def close_worker_cache() -> int:
-    """Delete this process's extracted folders (Dask ``client.run`` at the end of a study);
-    returns how many runs reused them."""
+    """Free this process's kept FMU instances and delete its extracted folders (Dask
+    ``client.run`` at the end of a study); returns how many leases reused a folder."""
     if not _EXTRACTION:
         return 0
     cache = _EXTRACTION.pop()
@@ -147,6 +149,14 @@ def crash_cause(path) -> str | None:
            f"the worker process died ({text})" if text else
            "the worker process ended without a fatal signal (exit() or SIGKILL)")
     return f"{how} {describe(where)}"
+
+
+def execute_batch(tasks: list[dict], system_data: bytes | None = None) -> list[dict]:
+    """:func:`execute_run` for each task, in order, in this process (one Dask task per batch:
+    the scheduling cost is paid once for all of them); one row per task. A worker that dies
+    in one of them loses the batch's rows: the client finds which run it was from the runs'
+    crash records and runs the others again (:func:`~.dispatch.run_tasks`)."""
+    return [execute_run(t, system_data) for t in tasks]
 
 
 def execute_run(task: dict, system_data: bytes | None = None) -> dict:
