@@ -48,7 +48,8 @@ class RunCache(ExtractionCache):
     Attributes
     ----------
     system_reuses, instance_reuses : int
-        How many runs took a kept system, how many components a kept instance.
+        How many runs took a kept system, how many components a kept instance (which also
+        counts as a reuse of its extracted folder in ``reuses``).
     """
 
     def __init__(self, root=None):
@@ -83,6 +84,7 @@ class RunCache(ExtractionCache):
         if not idle:
             return None
         self.instance_reuses += 1
+        self.reuses += 1         # its extracted folder is reused with it
         return idle.pop()
 
     def keep(self, component_key, inst):

@@ -52,6 +52,15 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
     return fmi2OK;
 }
 
+/* the state right after fmi2Instantiate, which fmi2Reset restores */
+static void start_values(Instance *c) {
+    memset(c->r, 0, sizeof c->r);
+    c->r[VR_FAIL_TIME] = 1e300;
+    c->mode = 0;
+    c->time = 0.0;
+    c->initialised = c->struck = 0;
+}
+
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
     Instance *c;
@@ -66,7 +75,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (!c) return NULL;
     if (cb) c->cb = *cb;
     snprintf(c->name, sizeof c->name, "%s", name ? name : "reltest_fault");
-    c->r[VR_FAIL_TIME] = 1e300;
+    start_values(c);
     return c;
 }
 
@@ -95,7 +104,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
-fmi2Status fmi2Reset(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { start_values((Instance *)c); return fmi2OK; }
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Instance *c = (Instance *)comp;
