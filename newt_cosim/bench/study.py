@@ -1,0 +1,221 @@
+"""Study throughput: runs per second of a seeded LHS study on the native and the PythonFMU SSP,
+with the stepping floor beside it, and the whole ``newt-cosim sweep`` command.
+
+Study: vehicle mass ``vehicle.m`` in [300, 340] kg x wheel damping ``QuarterCar.c_w`` in
+[1000, 2000] N s/m, a seeded Latin hypercube, braking scenario (18.5 s to brake release +
+0.5 s, ~5.5 s simulated) at 2 ms, KPIs dive_braking, spring_share_braking, stopping_distance.
+
+Table 1, steady state (one LocalCluster of ``--workers`` processes kept for the whole
+benchmark, so cluster start-up is not in it): per round and SSP one study of ``--runs`` (native)
+or ``--python-runs`` (PythonFMU) runs; runs/s = runs / dispatch wall time (first batch
+submitted -> last row in). Beside it the *stepping floor*: the stepping alone of one run
+(the macro-step loop, timed in this process between the first and the last progress tick of a
+run on kept instances, scaled to all steps), as runs/s = workers / stepping time; the share is
+runs/s over floor runs/s (1.0 would be a study that costs nothing but stepping).
+
+Table 2, whole command: ``python -m newt_cosim sweep SPEC --out DIR --quiet --no-plots
+--max-workers W`` timed as a process (start-up, cluster, sampling, runs, table), ``--whole``
+(native) and ``--whole-python`` runs. With ``--baseline DIR`` (a checkout of other code, put
+first on ``PYTHONPATH``) each round times both, alternating which goes first, and reports
+the ratio per pair.
+
+SSPs and rounds alternate, so a host whose load moves (a shared 2-core VM) moves both sides of
+every comparison; the spread (min-max over rounds) is printed next to the median. Run
+``uptime`` before and after. Figures: docs/benchmarks.md.
+
+    python -m newt_cosim.bench.study [--rounds 3] [--workers 2] [--runs 400]
+        [--python-runs 60] [--whole 1000] [--whole-python 100] [--baseline DIR]
+        [--native SSP] [--python SSP] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from newt_cosim.paths import build_dir
+from newt_cosim.study import dispatch, load_study, run_study
+
+KPIS = ["dive_braking", "spring_share_braking", "stopping_distance"]
+
+
+def spec_text(system, runs: int, seed: int = 1) -> str:
+    """The benchmark's study spec (TOML) on ``system`` with ``runs`` LHS samples."""
+    kpis = ", ".join(f'"{k}"' for k in KPIS)
+    return f'''[study]
+name = "bench-study {runs} runs"
+application = "newt"
+system = "{Path(system).resolve()}"
+scenario = "braking"
+kpis = [{kpis}]
+
+[simulation]
+step = 0.002
+
+[parameters]
+"vehicle.m" = {{ low = 300, high = 340 }}
+"QuarterCar.c_w" = {{ low = 1000, high = 2000 }}
+
+[sampling]
+method = "lhs"
+samples = {runs}
+seed = {seed}
+'''
+
+
+def _spec(folder, system, runs, name):
+    path = Path(folder) / f"{name}-{runs}.toml"
+    path.write_text(spec_text(system, runs))
+    return path
+
+
+def stepping_time(spec_path, n: int = 10) -> float:
+    """Median wall time of the stepping alone of one run, s (module docstring)."""
+    from newt_cosim.study import plan_runs
+    from newt_cosim.study_newt.application import APPLICATION as app
+    from orchestrator import simulate
+    from orchestrator.reuse import RunCache
+
+    tasks = plan_runs(load_study(spec_path, "newt"))[:n + 1]
+    out = []
+    with RunCache() as cache:
+        for i, task in enumerate(tasks):
+            plan = app.expand(task["run"])
+            ticks = []
+            simulate(task["system"], cache=cache, raise_on_failure=True,
+                     progress=lambda f, ticks=ticks: ticks.append((time.perf_counter(), f)),
+                     **plan.simulate)
+            (t1, f1), (t2, f2) = ticks[0], ticks[-1]
+            if i:       # the first run loads the FMUs
+                out.append((t2 - t1) / (f2 - f1))
+    return statistics.median(out)
+
+
+def steady(client, spec_path, workers) -> dict:
+    """One study on the warm cluster: runs/s of its dispatch, in-worker time per run."""
+    study = load_study(spec_path, "newt")
+    with tempfile.TemporaryDirectory() as d:
+        res = run_study(study, d, client=client, progress=False, plots=False)
+    bad = [r for r in res.rows if r["status"] != "ok"]
+    if bad:
+        raise RuntimeError(f"{len(bad)} runs not ok: {bad[0]['error']}")
+    n = len(res.rows)
+    return {"runs": n, "run_s": res.timing["run_s"], "runs_per_s": n / res.timing["run_s"],
+            "in_worker_ms": 1e3 * statistics.median(r["wall_time_s"] for r in res.rows),
+            "batch_size": res.timing.get("batch_size", 1), "workers": workers}
+
+
+def whole(spec_path, workers, pythonpath=None) -> float:
+    """Wall time of the whole ``python -m newt_cosim sweep`` process, s."""
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = os.pathsep.join([str(pythonpath), env.get("PYTHONPATH", "")])
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "newt_cosim", "sweep", str(spec_path),
+                               "--out", d, "--quiet", "--no-plots", "--max-workers",
+                               str(workers)], env=env, capture_output=True, text=True)
+        wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise RuntimeError(f"sweep {spec_path} ({pythonpath or 'this checkout'}) exited "
+                           f"{proc.returncode}: {proc.stderr.strip()[-500:]}")
+    return wall
+
+
+def _spread(xs, fmt="{:.1f}"):
+    return f"{fmt.format(statistics.median(xs))} ({fmt.format(min(xs))}-{fmt.format(max(xs))})"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--native", default=str(build_dir() / "ssp/NewtFrontSuspension-native.ssp"))
+    ap.add_argument("--python", default=str(build_dir() / "ssp/NewtFrontSuspension.ssp"))
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--runs", type=int, default=400, help="native runs per steady-state study")
+    ap.add_argument("--python-runs", type=int, default=60)
+    ap.add_argument("--whole", type=int, default=1000,
+                    help="native runs of the whole-command study (0: none)")
+    ap.add_argument("--whole-python", type=int, default=0)
+    ap.add_argument("--baseline", default=None, metavar="DIR",
+                    help="also time the whole command with this checkout first on PYTHONPATH")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    for p in (args.native, args.python):
+        if not Path(p).is_file():
+            print(f"error: SSP {p} not found (python build_fmus.py builds build/ssp)",
+                  file=sys.stderr)
+            return 2
+    ssps = {"native": (args.native, args.runs, args.whole),
+            "pythonfmu": (args.python, args.python_runs, args.whole_python)}
+    tmp = tempfile.mkdtemp(prefix="bench_study_")
+    specs = {k: _spec(tmp, p, n, k) for k, (p, n, _) in ssps.items() if n}
+    wspecs = {k: _spec(tmp, p, w, k + "-whole") for k, (p, _, w) in ssps.items() if w}
+    from dask.distributed import Client
+
+    load0 = os.getloadavg()
+    cluster = dispatch.local_cluster(args.workers)
+    client = Client(cluster)
+    client.wait_for_workers(args.workers)
+    client.run(dispatch.warm_up, "newt")
+    rows = {k: [] for k in specs}
+    wrows = {(k, who): [] for k in wspecs for who in (["current"] + (["baseline"] if
+                                                                         args.baseline else []))}
+    try:
+        for i in range(max(1, args.rounds)):
+            order = list(specs) if i % 2 == 0 else list(specs)[::-1]
+            for k in order:
+                r = steady(client, specs[k], args.workers)
+                r["stepping_ms"] = 1e3 * stepping_time(specs[k])
+                r["floor_runs_per_s"] = args.workers / (r["stepping_ms"] / 1e3)
+                rows[k].append(r)
+            for k in wspecs:
+                sides = [("current", None)] + ([("baseline", args.baseline)]
+                                               if args.baseline else [])
+                for who, path in (sides if i % 2 == 0 else sides[::-1]):
+                    wrows[k, who].append(whole(wspecs[k], args.workers, path))
+    finally:
+        client.close()
+        cluster.close()
+    load1 = os.getloadavg()
+    print(f"Study throughput, {args.workers} workers, {args.rounds} rounds, median (min-max); "
+          f"load average {load0[0]:.1f} before, {load1[0]:.1f} after")
+    print(f"{'SSP':10} {'runs':>5} {'batch':>5} {'runs/s':>18} {'in-worker ms':>18} "
+          f"{'stepping ms':>16} {'floor runs/s':>19} {'share':>6}")
+    for k, rs in rows.items():
+        share = statistics.median(r["runs_per_s"] / r["floor_runs_per_s"] for r in rs)
+        print(f"{k:10} {rs[0]['runs']:5d} {rs[0]['batch_size']:5d} "
+              f"{_spread([r['runs_per_s'] for r in rs]):>18} "
+              f"{_spread([r['in_worker_ms'] for r in rs]):>18} "
+              f"{_spread([r['stepping_ms'] for r in rs], '{:.2f}'):>16} "
+              f"{_spread([r['floor_runs_per_s'] for r in rs], '{:.0f}'):>19} {share:6.2f}")
+    if wrows:
+        print("\nWhole `python -m newt_cosim sweep` command (s, median (min-max))")
+        for (k, who), ws in wrows.items():
+            n = ssps[k][2]
+            print(f"  {k:10} {who:9} {n:6d} runs  {_spread(ws, '{:.2f}')} s  "
+                  f"{_spread([n / w for w in ws])} runs/s")
+        if args.baseline:
+            for k in wspecs:
+                ratios = [b / c for b, c in zip(wrows[k, "baseline"], wrows[k, "current"],
+                                                strict=True)]
+                print(f"  {k:10} baseline / current per pair: "
+                      f"{', '.join(f'{x:.2f}x' for x in ratios)}; median "
+                      f"{statistics.median(ratios):.2f}x")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(
+            {"steady": rows, "whole": {f"{k}/{w}": v for (k, w), v in wrows.items()},
+             "load": [load0, load1], "args": vars(args)}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
