@@ -9,6 +9,7 @@ iterative coupling with Anderson acceleration, optional C kernel), and records t
 
 Public API: :func:`simulate`, :func:`check_system`, :class:`SimulationResult`,
 :class:`ExtractionCache` (reuse extracted archives across runs, for sweeps),
+:class:`RunCache` (also the checked system and the loaded, reset FMU instances),
 :func:`validate_ssd`, :func:`read_ssv` / :func:`write_ssv`, and the errors in
 :mod:`orchestrator.errors`.
 """
@@ -29,13 +30,15 @@ from .errors import (
     SSPError,
     UnsafeArchiveError,
 )
+from .reuse import RunCache
 from .schema import validate_ssd
 from .simulation import SimulationResult, check_system, simulate
 from .ssd import read_ssd
 from .ssp import open_ssp
 from .ssv import read_ssv, write_ssv
 
-__all__ = ["simulate", "check_system", "SimulationResult", "ExtractionCache", "validate_ssd",
+__all__ = ["simulate", "check_system", "SimulationResult", "ExtractionCache", "RunCache",
+           "validate_ssd",
            "open_ssp", "read_ssd", "read_ssv", "write_ssv", "OrchestratorError", "SSPError",
            "UnsafeArchiveError", "ConnectionError_", "ParameterError", "FMUError",
            "SimulationError", "SimulationInterrupted", "InitialisationError", "OutputError",

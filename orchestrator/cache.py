@@ -20,7 +20,8 @@ Rules that keep a cached run identical to an uncached one:
 * the archive checks of :func:`~orchestrator.archive.safe_extract` run at every extraction.
 
 The cache is not thread-safe (one per process or thread) and holds no loaded libraries: FMU
-libraries are still loaded and freed per run. :meth:`ExtractionCache.close` (or leaving its
+libraries are still loaded and freed per run (:class:`orchestrator.reuse.RunCache` keeps
+them). :meth:`ExtractionCache.close` (or leaving its
 ``with`` block, or garbage collection of a cache that made its own root) deletes the folders.
 """
 

@@ -4,4 +4,6 @@
   floor, each runner of :mod:`.runners` in its own worker process;
 * ``python -m newt_cosim.bench.profile_hot_loop``: where the time of one macro step goes;
 * ``python -m newt_cosim.bench.sweep``: throughput of a Newt sweep on 1 and 2 Dask workers.
+* ``python -m newt_cosim.bench.study``: study runs per second on the native and the PythonFMU SSP
+  with the stepping floor beside it, and the whole ``newt-cosim sweep`` command.
 """
