@@ -78,3 +78,25 @@ def test_sweep_benchmark_runs_and_reports(bench_ssp, tmp_path, capsys):
         assert r["runs"] == 2 and 0 < r["mean_run_s"] <= r["sweep_wall_s"] * r["workers"]
     assert rnd["speedup"] == pytest.approx(rnd["one"]["sweep_wall_s"] / rnd["two"]["sweep_wall_s"])
     assert len(res["ceiling_per_round"]) == 1 and res["ceiling_per_round"][0] > 0
+
+
+def test_study_benchmark_prints_both_tables(bench_ssp, tmp_path, capsys):
+    """``python -m newt_cosim.bench.study`` on a tiny study (the PythonFMU SSP on both rows):
+    every row ok and measured, the whole command timed (no figure is asserted)."""
+    from newt_cosim.bench import study as bench_study
+
+    out = tmp_path / "study.json"
+    code = bench_study.main(["--native", str(bench_ssp), "--python", str(bench_ssp),
+                             "--rounds", "1", "--workers", "1", "--runs", "3",
+                             "--python-runs", "2", "--whole", "2", "--json", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    res = json.loads(out.read_text())
+    for name, n in (("native", 3), ("pythonfmu", 2)):
+        (row,) = res["steady"][name]
+        assert row["runs"] == n and row["runs_per_s"] > 0, row
+        assert row["in_worker_ms"] > 0 and row["stepping_ms"] > 0, row
+        assert row["floor_runs_per_s"] == pytest.approx(1e3 / row["stepping_ms"]), row
+    (wall,) = res["whole"]["native/current"]
+    assert wall > 0
+    assert "Study throughput" in text and "Whole `python -m newt_cosim sweep` command" in text
