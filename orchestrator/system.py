@@ -454,14 +454,17 @@ def load_system(ssd, package, parameter_set=None, overrides=None):
     driven = {(lk.dst, lk.dst_var.name) for lk in links}
     unconnected = [f"{c.name}.{v.name}" for c in comps for v in c.inputs()
                    if (c.index, v.name) not in driven]
-    params = _collect_parameters(ssd, package, comps, units, parameter_set, overrides)
-    return System(ssd, comps, links, params, unconnected, units,
-                  None if parameter_set is None else str(parameter_set))
+    params = _collect_parameters(ssd, package, comps, units, parameter_set)
+    return with_overrides(System(ssd, comps, links, params, unconnected, units,
+                                 None if parameter_set is None else str(parameter_set)),
+                          overrides)
 
 
 def with_overrides(system, overrides):
-    """A copy of a checked system (loaded without overrides) with ``overrides`` applied last,
-    checked as :func:`load_system` checks them; ``system`` itself is not changed."""
+    """A copy of a checked system with ``overrides`` ('C.v=value' strings or a mapping)
+    applied last, each checked (settable, type, range); ``system`` itself is not changed.
+    :func:`load_system` applies its overrides here; a system kept between runs
+    (:mod:`orchestrator.reuse`) takes each run's."""
     pairs = parse_overrides(overrides)
     if not pairs:
         return system
@@ -593,7 +596,7 @@ def _binding_values(binding, package, ssd, where):
     return ps.parameters, ps.units, f"ssd:{binding.source}", path
 
 
-def _collect_parameters(ssd, package, comps, units, parameter_set, overrides):
+def _collect_parameters(ssd, package, comps, units, parameter_set):
     params = {}
     for sc in ssd.components.values():
         for b in sc.parameter_bindings:
@@ -619,8 +622,6 @@ def _collect_parameters(ssd, package, comps, units, parameter_set, overrides):
         for p in ps.parameters:
             _apply(params, comps, reg, p.name, p.value, p.unit, label,
                    f"{path.name}, parameter '{p.name}'", path, p.line)
-    for name, value in parse_overrides(overrides):
-        _apply(params, comps, units, name, value, None, "override", f"override '{name}'")
     return params
 
 

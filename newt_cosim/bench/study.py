@@ -9,9 +9,11 @@ Table 1, steady state (one LocalCluster of ``--workers`` processes kept for the 
 benchmark, so cluster start-up is not in it): per round and SSP one study of ``--runs`` (native)
 or ``--python-runs`` (PythonFMU) runs; runs/s = runs / dispatch wall time (first batch
 submitted -> last row in). Beside it the *stepping floor*: the stepping alone of one run
-(the macro-step loop, timed in this process between the first and the last progress tick of a
-run on kept instances, scaled to all steps), as runs/s = workers / stepping time; the share is
-runs/s over floor runs/s (1.0 would be a study that costs nothing but stepping).
+(the macro-step loop, timed between the first and the last progress tick of a run on kept
+instances, scaled to all steps), measured right after the study in every worker at once (the
+same processes and the same contention as the study's runs), as runs/s = workers / stepping
+time; the share is runs/s over floor runs/s (1.0 would be a study that costs nothing but
+stepping).
 
 Table 2, whole command: ``python -m newt_cosim sweep SPEC --out DIR --quiet --no-plots
 --max-workers W`` timed as a process (start-up, cluster, sampling, runs, table), ``--whole``
@@ -119,9 +121,11 @@ def whole(spec_path, workers, pythonpath=None) -> float:
         env["PYTHONPATH"] = os.pathsep.join([str(pythonpath), env.get("PYTHONPATH", "")])
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
+        # run from the empty folder: ``python -m`` puts the working directory first on the
+        # module path, before PYTHONPATH, and a checkout there would shadow the baseline
         proc = subprocess.run([sys.executable, "-m", "newt_cosim", "sweep", str(spec_path),
-                               "--out", d, "--quiet", "--no-plots", "--max-workers",
-                               str(workers)], env=env, capture_output=True, text=True)
+                               "--out", "out", "--quiet", "--no-plots", "--max-workers",
+                               str(workers)], env=env, cwd=d, capture_output=True, text=True)
         wall = time.perf_counter() - t
     if proc.returncode != 0:
         raise RuntimeError(f"sweep {spec_path} ({pythonpath or 'this checkout'}) exited "
@@ -173,7 +177,8 @@ def main(argv=None) -> int:
             order = list(specs) if i % 2 == 0 else list(specs)[::-1]
             for k in order:
                 r = steady(client, specs[k], args.workers)
-                r["stepping_ms"] = 1e3 * stepping_time(specs[k])
+                per_worker = client.run(stepping_time, str(specs[k]))
+                r["stepping_ms"] = 1e3 * statistics.median(per_worker.values())
                 r["floor_runs_per_s"] = args.workers / (r["stepping_ms"] / 1e3)
                 rows[k].append(r)
             for k in wspecs:
