@@ -128,18 +128,19 @@ def _close(inst, terminate):
                                                 inst.name, exc)
 
 
-def take_instance(component, cache, isolate=None, integrator_tolerance=None):
+def take_instance(component, cache, isolate=None, integrator_tolerance=None, load=None):
     """The instance of ``component`` for a run: a kept one from a :class:`RunCache`
-    (instantiated already), else a new one from :func:`orchestrator.loader.instantiate` (not
-    yet instantiated)."""
-    from .loader import instantiate
+    (instantiated already), else a new one from ``load`` (default: the one component factory,
+    :func:`orchestrator.loader.instantiate`; not yet instantiated)."""
+    if load is None:
+        from .loader import instantiate as load
 
     pooled = (isinstance(cache, RunCache) and not (isolate and component.name in isolate)
               and component.capabilities.kind in _POOLED_KINDS)
     inst = cache.take(component) if pooled else None
     if inst is None:
-        inst = instantiate(component, cache=cache, isolate=isolate,
-                           integrator_tolerance=integrator_tolerance)
+        inst = load(component, cache=cache, isolate=isolate,
+                    integrator_tolerance=integrator_tolerance)
         inst.pool_key = _instance_key(component) if pooled else None
     return inst
 

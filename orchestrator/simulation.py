@@ -29,6 +29,7 @@ from .errors import (
 from .graph import algebraic_loops, gauss_seidel_order
 from .initialisation import initialise
 from .isolation import resolve as resolve_isolation
+from .loader import instantiate
 from .me_settings import resolve_integrator_tolerance
 from .multirate import resolve_steps
 from .observers import (
@@ -467,7 +468,7 @@ def _execute(system, manifest, recorded, sources, settings, run):
         for c in system.components:
             crumbs.mark("loading", c.name)
             inst = take_instance(c, settings.cache, settings.isolate,
-                                 settings.integrator_tolerance)
+                                 settings.integrator_tolerance, load=instantiate)
             inst.breadcrumbs = crumbs
             instances.append(inst)
             stop.check(t0)
