@@ -10,6 +10,7 @@ iterative coupling with Anderson acceleration, optional C kernel), and records t
 Public API: :func:`simulate` and its :class:`Settings`, :class:`Observer` (what every algorithm
 reports to), :func:`check_system`, :class:`SimulationResult`,
 :class:`ExtractionCache` (reuse extracted archives across runs, for sweeps),
+:class:`RunCache` (also the checked system and the loaded, reset FMU instances),
 :func:`validate_ssd`, :func:`read_ssv` / :func:`write_ssv`, and the errors in
 :mod:`orchestrator.errors`.
 """
@@ -31,6 +32,7 @@ from .errors import (
     UnsafeArchiveError,
 )
 from .observers import Observer
+from .reuse import RunCache
 from .schema import validate_ssd
 from .settings import Settings
 from .simulation import SimulationResult, check_system, simulate
@@ -39,8 +41,8 @@ from .ssp import open_ssp
 from .ssv import read_ssv, write_ssv
 
 __all__ = ["simulate", "Settings", "Observer", "check_system", "SimulationResult",
-           "ExtractionCache", "validate_ssd", "open_ssp", "read_ssd", "read_ssv", "write_ssv",
-           "OrchestratorError", "SSPError",
+           "ExtractionCache", "RunCache", "validate_ssd", "open_ssp", "read_ssd", "read_ssv",
+           "write_ssv", "OrchestratorError", "SSPError",
            "UnsafeArchiveError", "ConnectionError_", "ParameterError", "FMUError",
            "SimulationError", "SimulationInterrupted", "InitialisationError", "OutputError",
            "ComponentCrashError"]

@@ -23,6 +23,7 @@ from .errors import (
 )
 from .loader import instantiate
 from .observers import Observers, Recorder
+from .reuse import give_back, take_instance
 from .supervisor import Abandoned, Flusher, RunState, abandon, supervise
 
 log = logging.getLogger("orchestrator")
@@ -127,14 +128,15 @@ class Execution:
             manifest["settings"]["isolated"] = plan.isolate or {}
             for c in system.components:
                 crumbs.mark("loading", c.name)
-                inst = instantiate(c, cache=plan.cache, isolate=plan.isolate,
-                                   integrator_tolerance=plan.integrator_tolerance)
+                inst = take_instance(c, plan.cache, plan.isolate, plan.integrator_tolerance,
+                                     load=instantiate)
                 inst.breadcrumbs = crumbs
                 instances.append(inst)
                 stop.check(t0)
             for inst in instances:
-                crumbs.mark("instantiating", inst.name, "fmi2Instantiate")
-                inst.instantiate()
+                if not inst.instantiated:   # a kept instance (orchestrator.reuse) already is
+                    crumbs.mark("instantiating", inst.name, "fmi2Instantiate")
+                    inst.instantiate()
             stop.check(t0)
             algo = run.algorithm = algorithms.make(plan, crumbs, manifest["settings"])
             algo.setup(system, instances, self.recorded, self.sources)
@@ -164,12 +166,10 @@ class Execution:
                 manifest["model_exchange"] = me
             run.early = {inst.name: inst.early_returns for inst in instances
                          if getattr(inst, "early_returns", 0)}
+            clean = error is None and run.ended is None and not run.abandoned
             for inst in instances:
                 crumbs.mark("freeing", inst.name)
-                try:
-                    inst.close(terminate=error is None or inst.failed_status is None)
-                except Exception as exc:   # freeing must not mask the run's own result
-                    log.error("freeing component '%s' failed: %s", inst.name, exc)
+                give_back(inst, plan.cache, clean, failed=error is not None)
             crumbs.mark("finished")
             if not run.abandoned:
                 run.error, run.n_done, run.logs = error, n_done, logs

@@ -25,12 +25,13 @@ from .isolation import resolve as resolve_isolation
 from .me_settings import resolve_integrator_tolerance
 from .multirate import resolve_steps
 from .observers import package_versions, write_csv, write_manifest, write_mat
+from .reuse import RunCache
 from .schema import check_schema
 from .settings import Settings
 from .sources import make_sources
 from .ssd import read_ssd
 from .ssp import open_ssp
-from .system import load_system, parse_overrides, select_variables
+from .system import load_system, parse_overrides, select_variables, with_overrides
 
 
 @dataclasses.dataclass
@@ -214,7 +215,7 @@ def simulate(ssp_path, settings=None, **keywords):
         s = s.replace(cache=process_cache())
     with open_ssp(ssp_path, cache=s.output.cache) as pkg:
         ex = s.experiment
-        ssd, system = _open_system(pkg, ex.parameter_set, ex.overrides)
+        ssd, system = _open_system(pkg, ex.parameter_set, ex.overrides, s.output.cache)
         plan = resolve(s, ssd, system)
         recorded = select_variables(system, s.output.record)
         sources = make_sources(system, ex.inputs)
@@ -288,12 +289,21 @@ def resolve(settings, ssd, system):
                    **common)
 
 
-def _open_system(pkg, parameter_set, overrides):
-    """Parse (defused XML), schema-check and resolve the system of an opened SSP."""
-    shown = pkg.display(pkg.ssd_path)
-    check_schema(pkg.ssd_path, "ssd", display=shown)
-    ssd = read_ssd(pkg.ssd_path, display=shown)
-    return ssd, load_system(ssd, pkg, parameter_set, overrides)
+def _open_system(pkg, parameter_set, overrides, cache=None):
+    """Parse (defused XML), schema-check and resolve the system of an opened SSP; with a
+    :class:`~orchestrator.reuse.RunCache`, the checked system of an earlier run of this
+    process, with this run's overrides."""
+    def load():
+        shown = pkg.display(pkg.ssd_path)
+        check_schema(pkg.ssd_path, "ssd", display=shown)
+        ssd = read_ssd(pkg.ssd_path, display=shown)
+        return ssd, load_system(ssd, pkg, parameter_set)
+
+    if isinstance(cache, RunCache):
+        ssd, system = cache.system(pkg, parameter_set, load)
+    else:
+        ssd, system = load()
+    return ssd, with_overrides(system, overrides)
 
 
 def prepare_out_dir(out_dir):
