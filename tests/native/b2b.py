@@ -172,3 +172,30 @@ def default_inputs(python_fmus, tmp_path_factory) -> dict:
         _DEFAULT["run"] = {"time": np.asarray(res.time),
                            **{n: np.asarray(v) for n, v in res.values.items()}}
     return _DEFAULT["run"]
+
+
+# --------------------------------------------------------------------------- hypothesis tiers
+
+#: examples of a random back-to-back test in the default tier: a fixed set (derandomized, the
+#: same every run, so the coverage its table test asserts is the same too); the long tier
+#: (``-m long``) draws the test's full count afresh
+QUICK_EXAMPLES = 15
+
+
+def tiers(full: int, quick: int = QUICK_EXAMPLES) -> list:
+    """``tier`` parameters of a random back-to-back test: ``(quick, True)``, a fixed set in
+    the default tier, and ``(full, False)``, fresh examples in the long tier."""
+    import pytest
+
+    return [pytest.param((quick, True), id="quick"),
+            pytest.param((full, False), id="full", marks=pytest.mark.long)]
+
+
+def examples_settings(tier, **more):
+    """Hypothesis settings for one tier's examples (see :func:`tiers`)."""
+    from hypothesis import HealthCheck, settings
+
+    examples, fixed = tier
+    return settings(max_examples=examples, deadline=None, database=None, derandomize=fixed,
+                    suppress_health_check=[HealthCheck.too_slow,
+                                           HealthCheck.function_scoped_fixture], **more)

@@ -14,8 +14,17 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from b2b import TOLERANCE, Agreement, Twin, default_inputs, run_pair, unzipped
-from hypothesis import HealthCheck, given, settings
+from b2b import (
+    TOLERANCE,
+    Agreement,
+    Twin,
+    default_inputs,
+    examples_settings,
+    run_pair,
+    tiers,
+    unzipped,
+)
+from hypothesis import given
 from hypothesis import strategies as st
 
 from newt_physics.parameters import parameter_set
@@ -79,16 +88,19 @@ AGREE_RANDOM = Agreement(NAME)
 OUTCOMES: Counter = Counter()  # "ok" / the first words of the common error
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[
-    HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(case=scenarios())
-def test_random_geometries_inputs_and_steps(dirs, case):
-    params, steps = case
-    names, rows_py, rows_nat, err = run_pair(dirs, params, steps)
-    OUTCOMES["ok" if err is None else " ".join(err.split(":")[0].split()[:4])] += 1
-    if rows_py:
-        ratios = AGREE_RANDOM.compare(names, rows_py, rows_nat)
-        assert max(ratios.values()) <= TOLERANCE, (ratios, params)
+@pytest.mark.parametrize("tier", tiers(80))
+def test_random_geometries_inputs_and_steps(dirs, tier):
+    @examples_settings(tier)
+    @given(case=scenarios())
+    def check(case):
+        params, steps = case
+        names, rows_py, rows_nat, err = run_pair(dirs, params, steps)
+        OUTCOMES["ok" if err is None else " ".join(err.split(":")[0].split()[:4])] += 1
+        if rows_py:
+            ratios = AGREE_RANDOM.compare(names, rows_py, rows_nat)
+            assert max(ratios.values()) <= TOLERANCE, (ratios, params)
+
+    check()
 
 
 def test_random_agreement_table():

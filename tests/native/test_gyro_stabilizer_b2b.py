@@ -24,9 +24,9 @@ import math
 
 import numpy as np
 import pytest
-from b2b import TOLERANCE, Agreement, default_inputs, unzipped
+from b2b import TOLERANCE, Agreement, default_inputs, examples_settings, tiers, unzipped
 from b2b_run import compare, run_both, state_round_trip
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from newt_cosim.ssp import generate as ssp_gen
@@ -110,20 +110,25 @@ def _edges_inside(params, steps) -> int:
     return n
 
 
-@settings(max_examples=100, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(case=cases())
-def test_random_parameters_inputs_and_steps(dirs, case):
-    params, steps = case
-    run = run_both(dirs, params, steps)
-    SEEN["examples"] += 1
-    SEEN["errors"] += run["error"] is not None
-    SEEN["refused steps"] += run["error"] is not None and bool(run["rows_py"])
-    if run["rows_py"]:
-        SEEN["gust edges in a step"] += _edges_inside(params, steps[:len(run["rows_py"]) - 1])
-        SEEN["steps"] += len(run["rows_py"]) - 1
-        ratios = compare(AGREE_RANDOM, run)
-        assert max(ratios.values()) <= TOLERANCE, (ratios, params)
+@pytest.mark.parametrize("tier", tiers(100))
+def test_random_parameters_inputs_and_steps(dirs, tier):
+    @examples_settings(tier)
+    @given(case=cases())
+    def check(case):
+        params, steps = case
+        run = run_both(dirs, params, steps)
+        SEEN["examples"] += 1
+        SEEN["errors"] += run["error"] is not None
+        SEEN["refused steps"] += run["error"] is not None and bool(run["rows_py"])
+        if run["rows_py"]:
+            SEEN["gust edges in a step"] += _edges_inside(params, steps[:len(run["rows_py"]) - 1])
+            SEEN["steps"] += len(run["rows_py"]) - 1
+            ratios = compare(AGREE_RANDOM, run)
+            assert max(ratios.values()) <= TOLERANCE, (ratios, params)
+
+    check()
+    if not tier[1]:   # 100 fresh draws, one in 8 invalid: the default tier's fixed set has none
+        assert 0 < SEEN["errors"] - SEEN["refused steps"], "no invalid parameter drawn"
 
 
 def test_random_agreement_table():
@@ -135,7 +140,6 @@ def test_random_agreement_table():
                         f"alike, of which {SEEN['refused steps']} in a step; "
                         f"{SEEN['gust edges in a step']} gust edges inside a step)")
     assert SEEN["refused steps"] > 0 and SEEN["gust edges in a step"] > 0
-    assert 0 < SEEN["errors"] - SEEN["refused steps"], "no invalid parameter drawn"
 
 
 def _held(h, n, **inputs):

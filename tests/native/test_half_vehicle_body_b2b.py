@@ -25,9 +25,9 @@ import math
 
 import numpy as np
 import pytest
-from b2b import TOLERANCE, Agreement, unzipped
+from b2b import TOLERANCE, Agreement, examples_settings, tiers, unzipped
 from b2b_run import FullTwin, compare, run_both, state_round_trip
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from newt_physics.parameters import parameter_set
@@ -127,22 +127,25 @@ AGREE_RANDOM = Agreement(NAME)
 SEEN = {"examples": 0, "front": 0, "rear": 0, "switches": 0, "errors": 0}
 
 
-@settings(max_examples=80, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(case=cases())
-def test_random_parameters_inputs_and_steps(dirs, case):
-    params, steps = case
-    run = run_both(dirs, params, steps)
-    SEEN["examples"] += 1
-    SEEN["errors"] += run["error"] is not None
-    if run["rows_py"]:
-        if params["tyre_lift_off"]:
-            nf, nr = _switches(run, "f"), _switches(run, "r")
-            SEEN["front"] += nf > 0
-            SEEN["rear"] += nr > 0
-            SEEN["switches"] += nf + nr
-        ratios = compare(AGREE_RANDOM, run)
-        assert max(ratios.values()) <= TOLERANCE, (ratios, params)
+@pytest.mark.parametrize("tier", tiers(80))
+def test_random_parameters_inputs_and_steps(dirs, tier):
+    @examples_settings(tier)
+    @given(case=cases())
+    def check(case):
+        params, steps = case
+        run = run_both(dirs, params, steps)
+        SEEN["examples"] += 1
+        SEEN["errors"] += run["error"] is not None
+        if run["rows_py"]:
+            if params["tyre_lift_off"]:
+                nf, nr = _switches(run, "f"), _switches(run, "r")
+                SEEN["front"] += nf > 0
+                SEEN["rear"] += nr > 0
+                SEEN["switches"] += nf + nr
+            ratios = compare(AGREE_RANDOM, run)
+            assert max(ratios.values()) <= TOLERANCE, (ratios, params)
+
+    check()
 
 
 def test_random_agreement_table():

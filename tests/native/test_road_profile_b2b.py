@@ -19,8 +19,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from b2b import TOLERANCE, Agreement, Twin, default_inputs, run_pair, unzipped
-from hypothesis import HealthCheck, given, settings
+from b2b import (
+    TOLERANCE,
+    Agreement,
+    Twin,
+    default_inputs,
+    examples_settings,
+    run_pair,
+    tiers,
+    unzipped,
+)
+from hypothesis import given
 from hypothesis import strategies as st
 
 NAME = "RoadProfile"
@@ -124,8 +133,9 @@ def table_dir(tmp_path_factory):
     return tmp_path_factory.mktemp("road_tables")
 
 
-def test_random_roads(dirs, table_dir):
-    @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.parametrize("tier", tiers(100))
+def test_random_roads(dirs, table_dir, tier):
+    @examples_settings(tier)
     @given(case=roads(table_dir))
     def check(case):
         params, steps = case

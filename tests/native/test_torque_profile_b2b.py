@@ -9,7 +9,8 @@ import csv
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from b2b import examples_settings, tiers
+from hypothesis import given
 from hypothesis import strategies as st
 from layer_util import extract, simulate
 
@@ -60,28 +61,30 @@ tables = st.integers(1, 25).flatmap(lambda n: st.tuples(
              min_size=n, max_size=n)))
 
 
-@settings(max_examples=150, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(table=tables,
-       torque_scale=st.floats(-10.0, 10.0, **finite),
-       time_scale=st.floats(1e-3, 1e3, **finite),
-       start=st.floats(-5.0, 20.0, **finite),
-       steps=st.lists(st.floats(1e-5, 3.0, **finite), min_size=1, max_size=60))
-def test_random_tables_scales_and_time_grids(twins, tmp_path_factory, table, torque_scale,
-                                             time_scale, start, steps):
-    native, python = twins
-    t0, increments, values = table
-    times = [t0]
-    for dt in increments:
-        times.append(times[-1] + dt)
-    if any(b <= a for a, b in zip(times, times[1:], strict=False)):  # rounding ate a step
-        return
-    path = tmp_path_factory.mktemp("tables") / "table.csv"
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["time", "T_f", "T_r"])
-        for t, (f, r) in zip(times, values, strict=True):
-            w.writerow([repr(t), repr(f), repr(r)])
-    params = {"table_file": str(path), "torque_scale": torque_scale, "time_scale": time_scale}
-    assert_agree(simulate(native, params, start, steps, OUTPUTS),
-                 simulate(python, params, start, steps, OUTPUTS), f"{params}: ")
+@pytest.mark.parametrize("tier", tiers(150))
+def test_random_tables_scales_and_time_grids(twins, tmp_path_factory, tier):
+    @examples_settings(tier)
+    @given(table=tables,
+           torque_scale=st.floats(-10.0, 10.0, **finite),
+           time_scale=st.floats(1e-3, 1e3, **finite),
+           start=st.floats(-5.0, 20.0, **finite),
+           steps=st.lists(st.floats(1e-5, 3.0, **finite), min_size=1, max_size=60))
+    def check(table, torque_scale, time_scale, start, steps):
+        native, python = twins
+        t0, increments, values = table
+        times = [t0]
+        for dt in increments:
+            times.append(times[-1] + dt)
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):  # rounding ate a step
+            return
+        path = tmp_path_factory.mktemp("tables") / "table.csv"
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["time", "T_f", "T_r"])
+            for t, (f, r) in zip(times, values, strict=True):
+                w.writerow([repr(t), repr(f), repr(r)])
+        params = {"table_file": str(path), "torque_scale": torque_scale, "time_scale": time_scale}
+        assert_agree(simulate(native, params, start, steps, OUTPUTS),
+                     simulate(python, params, start, steps, OUTPUTS), f"{params}: ")
+
+    check()
