@@ -166,8 +166,33 @@ def interface_header(cls, guid: str = "") -> str:
         rows.append(f"    {{{_c_string(v.name)}, {_TYPE[v.type]}, {_CAUSALITY[v.causality]}, "
                     f"{_c_string(v.unit if v.type == 'Real' else '')}, {start}, {start_s}, "
                     f"{lo[0]}, {lo[1]}, {hi[0]}, {hi[1]}}}")
-    lines += ["", "#define NEWT_VARIABLE_TABLE \\", ", \\\n".join(rows), "", "#endif", ""]
+    lines += ["", "#define NEWT_VARIABLE_TABLE \\", ", \\\n".join(rows), ""]
+    lines += _me_lines(cls) + ["#endif", ""]
     return "\n".join(lines)
+
+
+def _me_lines(cls) -> list[str]:
+    """The Model Exchange part of ``model_interface.h``: MODEL_NX, MODEL_NZ and the value
+    references and nominals of the continuous states and of their derivatives (STATES)."""
+    from newt_fmu_vars import nominal_of
+
+    name = cls.__name__
+    by_name = {v.name: v for v in cls.VARIABLES}
+    pairs = list(getattr(cls, "STATES", ()))
+    for state, der in pairs:
+        for n in (state, der):
+            if n not in by_name or by_name[n].type != "Real" or by_name[n].causality != "output":
+                raise BuildError(f"{name}.STATES: {n!r} is not a Real output")
+    lines = [f"#define MODEL_EXCHANGE {int(bool(getattr(cls, 'MODEL_EXCHANGE', False)))}",
+             f"#define MODEL_NX {len(pairs)}",
+             f"#define MODEL_NZ {int(getattr(cls, 'EVENT_INDICATORS', 0))}"]
+    if pairs:
+        nominals = [_c_double(float(nominal_of(by_name[s]) or 1.0), f"{name}.{s}.nominal")
+                    for s, _ in pairs]
+        lines += ["#define NEWT_STATE_VRS " + ", ".join(f"VR_{s}" for s, _ in pairs),
+                  "#define NEWT_DERIVATIVE_VRS " + ", ".join(f"VR_{d}" for _, d in pairs),
+                  "#define NEWT_STATE_NOMINALS " + ", ".join(nominals)]
+    return lines + [""]
 
 
 # ---------------------------------------------------------------------------------- sources
@@ -485,7 +510,7 @@ def _pack(cls, model_c: Path, fmi_version: int, src: Path, binaries: dict, resou
     md = model_description(
         cls, guid=guid, needs_execution_tool=False, log_categories=categories,
         generation_tool=f"Newt build_native.py (C99, fmus_native; build {bid[:12]})",
-        source_files=c_files)
+        source_files=c_files, model_exchange=cls.MODEL_EXCHANGE)
     if fmi_version == 3:
         md = fmi3_description.model_description(md)
         _write_xml(fmi3_description.build_description(name, c_files, "-ffp-contract=off"),

@@ -93,7 +93,8 @@ class NewtFmuBase(Fmi2Slave):
 
     Subclasses set the class attributes ``VARIABLES`` (list of :class:`Var`), ``DESCRIPTION``,
     ``EQUATIONS`` (list of (thesis reference, text) for the documentation), ``CONVENTIONS``
-    (list of str), ``DEFAULT_STEP``, ``DEFAULT_STOP`` and implement the abstract hooks.
+    (list of str), ``DEFAULT_STEP``, ``DEFAULT_STOP`` (the native twins' Model Exchange also
+    ``STATES`` and ``EVENT_INDICATORS``) and implement the abstract hooks.
     """
 
     VARIABLES: Sequence[Var] = ()
@@ -102,6 +103,11 @@ class NewtFmuBase(Fmi2Slave):
     CONVENTIONS: Sequence[str] = ()
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 1.0
+    # the native twins' Model Exchange interface: (state, derivative) pairs of variable names, in
+    # the order of the continuous-state vector, and the number of event indicators
+    MODEL_EXCHANGE = False  # the native twins declare a ModelExchange interface
+    STATES: Sequence[tuple] = ()
+    EVENT_INDICATORS = 0
     # set by build_fmus.py in the bundled copy of each script: the content hash of the build
     BUILD_ID = ""
     MODEL_VERSION = "0.1.0"

@@ -30,6 +30,7 @@ class FrontKinematics(NewtFmuBase):
                    "split of the front load change")
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 1.0
+    MODEL_EXCHANGE = True
     VARIABLES = [
         physics_param("L1", _P, min=POSITIVE),
         physics_param("L2", _P, min=POSITIVE),

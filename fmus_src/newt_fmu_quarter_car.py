@@ -22,6 +22,9 @@ class QuarterCar(NewtFmuBase):
                    "rate k_w and damper c_w, unsprung mass m_u on tyre k_t; exact ZOH stepping")
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 2.0
+    MODEL_EXCHANGE = True
+    STATES = (("y_v", "z_v"), ("y_u", "z_u"), ("z_v", "a_v"), ("z_u", "a_u"))
+    EVENT_INDICATORS = 1  # the tyre's gap over its lift-off point (tyre_lift_off)
     VARIABLES = [
         physics_param("m_v", _P, min=POSITIVE),
         physics_param("m_u", _P, min=POSITIVE),

@@ -23,6 +23,9 @@ class RigidLongitudinal(NewtFmuBase):
                    "position from wheel torques, normal loads, load transfer, tyre forces, power")
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 10.0
+    MODEL_EXCHANGE = True
+    STATES = (("x", "v"), ("v", "a"))
+    EVENT_INDICATORS = 1  # the speed: the stop at v = 0
     VARIABLES = [
         physics_param("m", _P, min=POSITIVE),
         physics_param("g", _P, min=POSITIVE),

@@ -18,6 +18,7 @@ class RoadProfile(NewtFmuBase):
                    "rigid-wheel envelope")
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 10.0
+    MODEL_EXCHANGE = True
     VARIABLES = [
         param("kind", "flat",
               description="flat, bump, pothole, washboard, sine_sweep, iso8608 or table",

@@ -22,6 +22,7 @@ class TorqueProfile(NewtFmuBase):
                    "T_f, T_r piecewise linear in time from a CSV table time,T_f,T_r")
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 30.0
+    MODEL_EXCHANGE = True
     VARIABLES = [
         param("table_file", DEFAULT_TABLE,
               description="CSV with columns time,T_f,T_r (s, N.m): path, or name in the FMU "

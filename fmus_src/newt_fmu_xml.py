@@ -50,15 +50,22 @@ def fmu_guid(model: str, build_id: str, flavour: str = "") -> str:
 
 
 def model_description(cls, *, guid: str, generation_tool: str, needs_execution_tool: bool,
-                      log_categories: dict, source_files: Sequence[str] = ()) -> Element:
+                      log_categories: dict, source_files: Sequence[str] = (),
+                      model_exchange: bool = False) -> Element:
     """The FMI 2.0 CS ``modelDescription.xml`` element of FMU class ``cls``, from its declaration
     (``VARIABLES``, ``DESCRIPTION``, ``DEFAULT_STEP``/``DEFAULT_STOP``, metadata).
 
     One generator for both twins: the PythonFMU build (``to_xml``) and the native C build
     (``source_files`` lists the C files of ``sources/``) differ only in the arguments.
+    ``model_exchange``: the ``ModelExchange`` interface beside ``CoSimulation`` (the native
+    twins), with the continuous states and their derivatives of ``STATES`` and
+    ``EVENT_INDICATORS`` event indicators.
     """
     variables = list(cls.VARIABLES)
     index = {v.name: i + 1 for i, v in enumerate(variables)}
+    pairs = list(cls.STATES) if model_exchange else []
+    derivative_of = {d: index[s] for s, d in pairs}  # derivative -> its state's index
+    state_index = [index[s] for s, _ in pairs]
     root = Element("fmiModelDescription", dict(
         fmiVersion="2.0",
         modelName=cls.__name__,
@@ -70,7 +77,7 @@ def model_description(cls, *, guid: str, generation_tool: str, needs_execution_t
         license=cls.license,
         generationTool=generation_tool,
         variableNamingConvention="flat",
-        numberOfEventIndicators="0",
+        numberOfEventIndicators=str(int(cls.EVENT_INDICATORS) if model_exchange else 0),
     ))
     options = dict(
         modelIdentifier=cls.__name__,
@@ -85,11 +92,19 @@ def model_description(cls, *, guid: str, generation_tool: str, needs_execution_t
         canSerializeFMUstate="true",
         providesDirectionalDerivative="false",
     )
+    if model_exchange:
+        me = SubElement(root, "ModelExchange", {
+            k: options[k] for k in ("modelIdentifier", "needsExecutionTool",
+                                    "canBeInstantiatedOnlyOncePerProcess",
+                                    "canNotUseMemoryManagementFunctions", "canGetAndSetFMUstate",
+                                    "canSerializeFMUstate", "providesDirectionalDerivative")})
+        me.set("completedIntegratorStepNotNeeded", "true")
     cs = SubElement(root, "CoSimulation", options)
-    if source_files:
-        files = SubElement(cs, "SourceFiles")
-        for name in source_files:
-            SubElement(files, "File", {"name": name})
+    for element in ([me] if model_exchange else []) + [cs]:
+        if source_files:
+            files = SubElement(element, "SourceFiles")
+            for name in source_files:
+                SubElement(files, "File", {"name": name})
 
     used = sorted({v.unit for v in variables if v.type == "Real"})
     units = SubElement(root, "UnitDefinitions")
@@ -128,6 +143,8 @@ def model_description(cls, *, guid: str, generation_tool: str, needs_execution_t
             tattr["nominal"] = repr(float(nominal))
         if v.causality in ("parameter", "input"):
             tattr["start"] = _fmt(v.start, v.type)
+        if v.name in derivative_of:
+            tattr["derivative"] = str(derivative_of[v.name])
         SubElement(sv, v.type, tattr)
 
     ms = SubElement(root, "ModelStructure")
@@ -141,8 +158,15 @@ def model_description(cls, *, guid: str, generation_tool: str, needs_execution_t
         if bad:
             raise ValueError(f"{cls.__name__}.{v.name} depends on non-inputs {sorted(bad)}")
         deps = sorted(index[d] for d in v.depends)
+        if pairs:  # Model Exchange: the continuous states are knowns too
+            own = [index[v.name]] if index[v.name] in state_index else state_index
+            deps = sorted(set(deps) | set(own))
         SubElement(outs, "Unknown", {"index": str(index[v.name]),
                                      "dependencies": " ".join(map(str, deps))})
+    if pairs:
+        ders = SubElement(ms, "Derivatives")
+        for _, d in pairs:  # depends on the states and inputs: all knowns (no attribute)
+            SubElement(ders, "Unknown", {"index": str(index[d])})
     iu = SubElement(ms, "InitialUnknowns")
     for v in variables:
         if v.causality in ("output", "calculatedParameter"):

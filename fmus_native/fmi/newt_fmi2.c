@@ -1,17 +1,22 @@
-/* newt_fmi2.c - the FMI 2.0 co-simulation entry points of every Newt native FMU.
+/* newt_fmi2.c - the FMI 2.0 entry points of every Newt native FMU: co-simulation and Model
+ * Exchange (one binary, the interface chosen by fmi2Instantiate's fmuType).
  *
  * Thin wrappers over the version-neutral layer (newt_instance.c, newt_values.c,
  * newt_fmustate.c; see newt_layer.h): the FMI 2.0 signatures and types, the FMI 2.0 state
  * table (which call is allowed in which state), the names of the states in messages and the
  * logger's calling convention. newt_fmi3.c is the FMI 3.0 counterpart over the same layer.
  *
- * A call in a state the FMI 2.0 co-simulation table does not allow is fmi2Error with a message
- * naming the call and the state, and puts the instance into the standard's "error" state.
+ * A call in a state the FMI 2.0 table of the instance's interface does not allow is fmi2Error
+ * with a message naming the call and the state, and puts the instance into the standard's
+ * "error" state. A co-simulation instance never enters eventMode or continuousTimeMode, a
+ * Model Exchange instance never stepComplete: each interface's calls are refused in the
+ * other's instances by the same check.
  */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 printf instead of msvcrt's */
 #endif
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -31,6 +36,8 @@ const char *nl_state_name(int st)
     case S_STEP: return "stepComplete";
     case S_FAILED: return "stepFailed";
     case S_TERM: return "terminated";
+    case S_EVENT: return "eventMode";
+    case S_CONT: return "continuousTimeMode";
     default: return "error";
     }
 }
@@ -63,15 +70,26 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 {
     NlAnyFn logger = functions ? (NlAnyFn)functions->logger : NULL;
     void *env = functions ? functions->componentEnvironment : NULL;
+    NewtInstance *inst;
     (void)visible;
     if (instanceName && instanceName[strspn(instanceName, " \t\r\n")] &&
-        fmuType != fmi2CoSimulation) {
+        fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        char text[160];
+        snprintf(text, sizeof text, "fmi2Instantiate: fmuType = %d is invalid: must be "
+                 "fmi2ModelExchange (0) or fmi2CoSimulation (1)", (int)fmuType);
+        nl_log_early(logger, env, instanceName, text);
+        return NULL;
+    }
+    if (instanceName && instanceName[strspn(instanceName, " \t\r\n")] && !MODEL_EXCHANGE &&
+        fmuType == fmi2ModelExchange) {
         nl_log_early(logger, env, instanceName, "fmi2Instantiate: " MODEL_NAME " is a "
                      "co-simulation FMU only (fmuType must be fmi2CoSimulation)");
         return NULL;
     }
-    return nl_instantiate("fmi2Instantiate", instanceName, fmuGUID, "GUID", fmuResourceLocation,
+    inst = nl_instantiate("fmi2Instantiate", instanceName, fmuGUID, "GUID", fmuResourceLocation,
                           1, logger, env, loggingOn != fmi2False);
+    if (inst) inst->layer->me = fmuType == fmi2ModelExchange;
+    return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c)
@@ -111,12 +129,12 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     ENTER("fmi2ExitInitializationMode", S_INIT);
-    return nl_exit_initialization(inst);
+    return inst->layer->me ? nl_me_exit_initialization(inst) : nl_exit_initialization(inst);
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    ENTER("fmi2Terminate", S_STEP | S_FAILED);
+    ENTER("fmi2Terminate", S_STEP | S_FAILED | S_ME);
     inst->layer->st = S_TERM;
     return fmi2OK;
 }
@@ -300,4 +318,88 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     (void)s, (void)value;
     return nl_unsupported(c, "fmi2GetStringStatus", S_STATUS,
                           "no asynchronous doStep (canRunAsynchronuously = false)");
+}
+
+/* ---- Model Exchange ----------------------------------------------------------------------- */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    ENTER("fmi2EnterEventMode", S_ME);
+    inst->layer->st = S_EVENT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
+{
+    NlStatus status;
+    int changed;
+    double next;
+    ENTER("fmi2NewDiscreteStates", S_EVENT);
+    NOT_NULL(eventInfo, "fmi2NewDiscreteStates");
+    status = nl_me_update(inst, "fmi2NewDiscreteStates", &changed, &next);
+    if (status > NL_WARNING) return status;
+    eventInfo->newDiscreteStatesNeeded = fmi2False; /* one update settles every switch */
+    eventInfo->terminateSimulation = fmi2False;
+    eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
+    eventInfo->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
+    eventInfo->nextEventTimeDefined = next < INFINITY ? fmi2True : fmi2False;
+    eventInfo->nextEventTime = next < INFINITY ? next : 0.0;
+    return status;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    ENTER("fmi2EnterContinuousTimeMode", S_EVENT);
+    inst->layer->st = S_CONT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
+                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode,
+                                       fmi2Boolean *terminateSimulation)
+{
+    ENTER("fmi2CompletedIntegratorStep", S_CONT);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    NOT_NULL(enterEventMode, "fmi2CompletedIntegratorStep");
+    NOT_NULL(terminateSimulation, "fmi2CompletedIntegratorStep");
+    *enterEventMode = fmi2False; /* no step events: every event is a state or time event */
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    ENTER("fmi2SetTime", S_ME);
+    return nl_me_set_time(inst, "fmi2SetTime", time);
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    ENTER("fmi2SetContinuousStates", S_CONT);
+    return nl_me_set_states(inst, "fmi2SetContinuousStates", x, nx);
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    ENTER("fmi2GetDerivatives", S_ME | S_TERM | S_ERROR);
+    return nl_me_get_derivatives(inst, "fmi2GetDerivatives", derivatives, nx);
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    ENTER("fmi2GetEventIndicators", S_ME | S_TERM | S_ERROR);
+    return nl_me_get_event_indicators(inst, "fmi2GetEventIndicators", eventIndicators, ni);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    ENTER("fmi2GetContinuousStates", S_ME | S_TERM | S_ERROR);
+    return nl_me_get_states(inst, "fmi2GetContinuousStates", x, nx);
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    ENTER("fmi2GetNominalsOfContinuousStates", S_INST | S_ME | S_TERM | S_ERROR);
+    return nl_me_get_nominals(inst, "fmi2GetNominalsOfContinuousStates", x_nominal, nx);
 }

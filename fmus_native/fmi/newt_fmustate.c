@@ -106,6 +106,10 @@ NlStatus nl_set_fmu_state(NewtInstance *inst, const char *fname, void *FMUstate)
     s = snapshot_of(FMUstate);
     if (!s) return nl_fail(inst, "%s: not an FMU state of " MODEL_NAME " (%s)", fname,
                            FMUstate ? "foreign or freed" : "NULL");
+    if ((s->st & (L->me ? (S_STEP | S_FAILED) : S_ME)) != 0)
+        return nl_fail(inst, "%s: an FMU state of a %s instance (state %s) cannot be set in a "
+                       "%s instance", fname, L->me ? "co-simulation" : "Model Exchange",
+                       nl_state_name(s->st), L->me ? "Model Exchange" : "co-simulation");
     if (copy_strings(inst->s, s->s) != 0 || copy_latched(&L->latched, s->latched) != 0)
         return nl_fail(inst, "%s: out of memory", fname);
     memcpy(inst->r, s->r, sizeof inst->r);
@@ -119,7 +123,7 @@ NlStatus nl_set_fmu_state(NewtInstance *inst, const char *fname, void *FMUstate)
     L->t_stop = s->t_stop;
     if (L->st & (S_INST | S_INIT)) {
         L->built = 0; /* initialisation rebuilds */
-    } else if ((L->st & (S_STEP | S_FAILED | S_TERM)) && !nl_params_equal_built(inst)) {
+    } else if ((L->st & S_RUNNING) && !nl_params_equal_built(inst)) {
         /* the cache belongs to other parameters: rebuild it (deterministic) */
         double r[NVARS];
         memcpy(r, inst->r, sizeof r);
@@ -286,7 +290,7 @@ NlStatus nl_serialize(NewtInstance *inst, const char *fname, void *FMUstate,
 static int valid_state(int st)
 {
     return (st == S_INST || st == S_INIT || st == S_STEP || st == S_FAILED || st == S_TERM ||
-            st == S_ERROR) && (st & NL_STATES);
+            st == S_ERROR || st == S_EVENT || st == S_CONT) && (st & NL_STATES);
 }
 
 /* parse into s; NULL or the reason the data is refused */

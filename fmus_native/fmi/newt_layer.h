@@ -16,10 +16,13 @@
 #define MODEL_NAME STR(MODEL_IDENTIFIER)
 
 /* the instance's state; each FMI version names them (nl_state_name) and uses those it has */
-enum { S_INST = 1, S_INIT = 2, S_STEP = 4, S_FAILED = 8, S_TERM = 16, S_ERROR = 32 };
-#define S_ANY (S_INST | S_INIT | S_STEP | S_FAILED | S_TERM | S_ERROR)
-#define S_GET (S_INIT | S_STEP | S_FAILED | S_TERM | S_ERROR)
-#define S_SET (S_INST | S_INIT | S_STEP)
+enum { S_INST = 1, S_INIT = 2, S_STEP = 4, S_FAILED = 8, S_TERM = 16, S_ERROR = 32,
+       S_EVENT = 64, S_CONT = 128 }; /* the last two: Model Exchange's event and continuous-time modes */
+#define S_ME (S_EVENT | S_CONT)
+#define S_ANY (S_INST | S_INIT | S_STEP | S_FAILED | S_TERM | S_ERROR | S_ME)
+#define S_GET (S_INIT | S_STEP | S_FAILED | S_TERM | S_ERROR | S_ME)
+#define S_SET (S_INST | S_INIT | S_STEP | S_ME)
+#define S_RUNNING (S_STEP | S_FAILED | S_TERM | S_ME) /* initialised: the cache is built */
 #define S_STATUS (S_STEP | S_FAILED | S_TERM)
 
 /* status codes: the values fmi2Status and fmi3Status share (OK ... Fatal); plain ints, so
@@ -67,6 +70,7 @@ struct NewtLayer {
     void *env;
     int category_on[N_CATEGORIES];
     int st, dirty, has_stop, built;
+    int me;                /* instantiated for Model Exchange (else co-simulation) */
     double t_start, t_stop;
     double built_r[NVARS]; /* parameter values the model's cache was built for */
     int built_i[NVARS];
@@ -141,6 +145,19 @@ NlStatus nl_set_strings(NewtInstance *inst, const char *fname, const NlRef vr[],
                         const char *const value[]);
 NlStatus nl_no_such_type(NewtInstance *inst, const char *fname, const NlRef vr[], size_t nvr,
                          const char *type_name);
+
+/* ---- newt_me.c: Model Exchange over the same model ---------------------------------------- */
+NlStatus nl_me_exit_initialization(NewtInstance *inst);
+NlStatus nl_me_set_time(NewtInstance *inst, const char *fname, double t);
+NlStatus nl_me_set_states(NewtInstance *inst, const char *fname, const double x[], size_t nx);
+NlStatus nl_me_get_states(NewtInstance *inst, const char *fname, double x[], size_t nx);
+NlStatus nl_me_get_derivatives(NewtInstance *inst, const char *fname, double dx[], size_t nx);
+NlStatus nl_me_get_nominals(NewtInstance *inst, const char *fname, double x[], size_t nx);
+NlStatus nl_me_get_event_indicators(NewtInstance *inst, const char *fname, double z[],
+                                    size_t nz);
+/* the event update of Event Mode: *states_changed, *next_time (INFINITY: no time event) */
+NlStatus nl_me_update(NewtInstance *inst, const char *fname, int *states_changed,
+                      double *next_time);
 
 /* ---- newt_fmustate.c: FMU state and its serialized form --------------------------------- */
 NlStatus nl_get_fmu_state(NewtInstance *inst, const char *fname, void **state);

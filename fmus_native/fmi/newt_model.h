@@ -104,6 +104,30 @@ int model_evaluate(NewtInstance *inst);
 /* Free inst->cache (it may be NULL) and set it to NULL. */
 void model_free_cache(NewtInstance *inst);
 
+/* ---- Model Exchange: the same equations as the step, seen as x' = f(t, x, u) -------------
+ *
+ * The declaration's STATES (state, derivative) pairs give MODEL_NX, NEWT_STATE_VRS and
+ * NEWT_DERIVATIVE_VRS: both are variables the model's model_evaluate writes (the state's value
+ * and its time derivative at the current time, state and inputs), so the layer reads the
+ * continuous states and their derivatives from r[] after an evaluation, and the step (exact
+ * zero-order hold or its own integrator) and the derivative are one set of equations.
+ * EVENT_INDICATORS gives MODEL_NZ. */
+
+/* Write the continuous states x[MODEL_NX] (in NEWT_STATE_VRS order) into the model's state. */
+void model_set_states(NewtInstance *inst, const double *x);
+
+/* The model's time is t (Model Exchange's SetTime; a step sets it itself). */
+void model_set_time(NewtInstance *inst, double t);
+
+/* The event indicators z[MODEL_NZ] at the current time, state and inputs (outputs evaluated):
+ * a state event happens where one changes sign. */
+void model_event_indicators(NewtInstance *inst, double *z);
+
+/* An event at the current time (state, time or input event): update what the event switches;
+ * set *states_changed to 1 if the continuous states were reset, *next_time to the time of the
+ * next time event after inst->time (INFINITY: none). 0, or -1 after newt_error(). */
+int model_event_update(NewtInstance *inst, int *states_changed, double *next_time);
+
 /* ---- provided by the layer (newt_instance.c, newt_support.c) ---------------------------- */
 
 /* Record the error message of the failing call (printf format); the layer logs it with the

@@ -232,7 +232,7 @@ static int check_refs(NewtInstance *inst, const char *fname, const NlRef vr[], s
         ok = v->type == t;
         if (ok && set) {
             ok = v->causality == NEWT_INPUT ||
-                 (v->causality == NEWT_PARAMETER && inst->layer->st != S_STEP);
+                 (v->causality == NEWT_PARAMETER && !(inst->layer->st & S_RUNNING));
         }
         if (ok && !set && inst->layer->st == S_INST && v->causality != NEWT_INPUT &&
             v->causality != NEWT_PARAMETER) {

@@ -413,3 +413,41 @@ void model_free_cache(NewtInstance *inst)
 {
     inst->cache = NULL; /* nothing derived is kept: the calculated parameters are in r[] */
 }
+
+/* ---- Model Exchange hooks: the continuous states are State.x; the gust's edges are time
+ * events ----------------------------------------------------------------------------------- */
+
+void model_set_states(NewtInstance *inst, const double *x)
+{
+    State *st = (State *)inst->state;
+    int i;
+    for (i = 0; i < NX; i++)
+        st->x[i] = x[i];
+}
+
+void model_set_time(NewtInstance *inst, double t)
+{
+    (void)inst, (void)t; /* the layer keeps the time (inst->time) */
+}
+
+void model_event_indicators(NewtInstance *inst, double *z)
+{
+    (void)inst, (void)z;
+}
+
+int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)
+{
+    const double *r = inst->r;
+    double t = inst->time, edge[2];
+    int k;
+    (void)states_changed;
+    edge[0] = r[VR_t_pulse];
+    edge[1] = r[VR_t_pulse] + r[VR_T_pulse];
+    if (r[VR_M_pulse] != 0.0 && r[VR_T_pulse] > 0.0)
+        for (k = 0; k < 2; k++)
+            if (edge[k] > t) {
+                *next_time = edge[k];
+                break;
+            }
+    return 0;
+}

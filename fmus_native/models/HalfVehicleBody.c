@@ -522,3 +522,38 @@ void model_free_cache(NewtInstance *inst)
     free(inst->cache);
     inst->cache = NULL;
 }
+
+/* ---- Model Exchange hooks: the continuous states are State.x, the event indicators the
+ * tyres' gaps over their lift-off points (tyre_lift_off; 1 with linear tyres) ------------- */
+
+void model_set_states(NewtInstance *inst, const double *x)
+{
+    State *st = (State *)inst->state;
+    int k;
+    for (k = 0; k < NX; k++)
+        st->x[k] = x[k];
+}
+
+void model_set_time(NewtInstance *inst, double t)
+{
+    (void)inst, (void)t; /* time-invariant */
+}
+
+void model_event_indicators(NewtInstance *inst, double *z)
+{
+    const Cache *c = (const Cache *)inst->cache;
+    double in6[6], u[NU];
+    held_inputs(inst->r, in6);
+    inputs_for(c, in6, 0, u);
+    if (c->lift_off) {
+        newt_lift_off_gaps(&c->tyres, ((const State *)inst->state)->x, u, z);
+    } else {
+        z[0] = z[1] = 1.0;
+    }
+}
+
+int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)
+{
+    (void)inst, (void)states_changed, (void)next_time; /* contact is a function of the state */
+    return 0;
+}

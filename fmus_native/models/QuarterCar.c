@@ -391,3 +391,39 @@ void model_free_cache(NewtInstance *inst)
     free(inst->cache);
     inst->cache = NULL;
 }
+
+/* ---- Model Exchange: x' = A x + B u of the tyre's mode, i.e. (z_v, z_u, a_v, a_u) of
+ * model_evaluate; the tyre force k_t (y_u - y_g) capped at N_t0 is continuous across lift-off
+ * and touch-down, whose gap is the event indicator (the mode follows from the state) ------- */
+
+void model_set_states(NewtInstance *inst, const double *x)
+{
+    State *st = (State *)inst->state;
+    int k;
+    for (k = 0; k < 4; k++)
+        st->x[k] = x[k];
+}
+
+void model_set_time(NewtInstance *inst, double t)
+{
+    (void)inst, (void)t; /* time-invariant */
+}
+
+/* the tyre's gap over its lift-off point (m, > 0 airborne); 1 with the linear tyre, which
+ * never switches */
+void model_event_indicators(NewtInstance *inst, double *z)
+{
+    const Cache *c = (const Cache *)inst->cache;
+    const State *st = (const State *)inst->state;
+    const double u[3] = {inst->r[VR_y_g], inst->r[VR_F_v], inst->r[VR_F_u]};
+    if (c->lift_off)
+        newt_lift_off_gaps(&c->tyre, st->x, u, z);
+    else
+        z[0] = 1.0;
+}
+
+int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)
+{
+    (void)inst, (void)states_changed, (void)next_time; /* contact is a function of the state */
+    return 0;
+}

@@ -268,3 +268,36 @@ void model_free_cache(NewtInstance *inst)
 {
     inst->cache = NULL; /* nothing derived is kept: the parameters are read where used */
 }
+
+/* ---- Model Exchange: x' = v, v' = a of model_evaluate (a0 - k v^2 while rolling, held at
+ * standstill: a = max(a0, 0) for v <= 0, so a braked vehicle stays at v = 0). The event
+ * indicator is the speed: the stop is the event where it reaches 0, and the update sets the
+ * speed the integrator located (within its tolerance of 0) to 0 exactly, the hold. ------ */
+
+void model_set_states(NewtInstance *inst, const double *x)
+{
+    State *st = (State *)inst->state;
+    st->x = x[0];
+    st->v = x[1];
+}
+
+void model_set_time(NewtInstance *inst, double t)
+{
+    (void)inst, (void)t; /* time-invariant */
+}
+
+void model_event_indicators(NewtInstance *inst, double *z)
+{
+    z[0] = ((const State *)inst->state)->v;
+}
+
+int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)
+{
+    State *st = (State *)inst->state;
+    (void)next_time;
+    if (st->v < 0.0) { /* stopped: the forward-only model holds it at standstill */
+        st->v = 0.0;
+        *states_changed = 1;
+    }
+    return 0;
+}

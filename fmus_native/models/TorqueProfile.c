@@ -131,3 +131,37 @@ void model_free_cache(NewtInstance *inst)
     }
     inst->cache = NULL;
 }
+
+/* ---- Model Exchange: no states; the table's breakpoints (kinks of the linear interpolation)
+ * are time events ------------------------------------------------------------------------- */
+
+void model_set_states(NewtInstance *inst, const double *x)
+{
+    (void)inst, (void)x;
+}
+
+void model_set_time(NewtInstance *inst, double t)
+{
+    ((State *)inst->state)->time = t;
+}
+
+void model_event_indicators(NewtInstance *inst, double *z)
+{
+    (void)inst, (void)z;
+}
+
+/* the next time event: the first breakpoint after the current time */
+int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)
+{
+    const NewtTable *tab = (const NewtTable *)inst->cache;
+    double t = ((const State *)inst->state)->time;
+    size_t k;
+    (void)states_changed;
+    for (k = 0; k < tab->n; k++) {
+        if (tab->col[COL_TIME][k] > t) {
+            *next_time = tab->col[COL_TIME][k];
+            break;
+        }
+    }
+    return 0;
+}
