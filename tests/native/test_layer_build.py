@@ -30,15 +30,25 @@ def test_guid_is_native_and_differs_from_the_python_twin(native_fmus, python_fmu
 
 
 def test_same_interface_as_the_python_twin(native_fmus, python_fmus):
+    """The same variables and input dependencies; the native twin's Model Exchange interface
+    adds only its continuous states (knowns of an output there) to the dependencies."""
     def interface(path):
         md = read_model_description(str(path))
+        states = {d.variable.derivative.name for d in md.derivatives}
         return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial,
                  v.start, v.unit, v.min, v.max, v.description) for v in md.modelVariables], \
-            [(u.variable.name, [d.name for d in u.dependencies]) for u in md.outputs], \
-            (md.defaultExperiment.stopTime, md.defaultExperiment.stepSize)
+            [(u.variable.name, [d.name for d in u.dependencies if d.name not in states])
+             for u in md.outputs], \
+            (md.defaultExperiment.stopTime, md.defaultExperiment.stepSize), \
+            [(u.variable.name, sorted(d.name for d in u.dependencies if d.name in states))
+             for u in md.outputs], states
 
     for name, path in native_fmus.items():
-        assert interface(path) == interface(python_fmus[name]), name
+        native, python = interface(path), interface(python_fmus[name])
+        assert native[:3] == python[:3], name
+        assert python[3:] == ([(n, []) for n, _ in python[3]], set()), name
+        for output, deps in native[3]:  # a state depends on itself, any other output on all
+            assert deps == ([output] if output in native[4] else sorted(native[4])), name
 
 
 def test_sources_and_binaries_are_complete(native_fmus):
