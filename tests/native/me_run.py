@@ -37,21 +37,69 @@ def real_outputs(fmu) -> list[str]:
             if v.causality == "output" and v.type in ("Real", "Float64")]
 
 
+def _cs_after_inputs(fmu, params: dict, signal: np.ndarray, stop: float, dt: float,
+                     outputs: list[str]) -> np.ndarray:
+    """The co-simulation interface stepped by ``dt``; at each step's start the outputs are read
+    after its held inputs are set (the state at t, the inputs of [t, t + dt)): the same
+    right-hand limit FMPy's ME result shows at an input change."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    by_name = {v.name: v for v in md.modelVariables}
+    unzipdir = extract(str(fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="cs")
+    names = [n for n in signal.dtype.names if n != "time"]
+    in_vrs = [by_name[n].valueReference for n in names]
+    out_vrs = [by_name[n].valueReference for n in outputs]
+    t0 = float(signal["time"][0])
+    n = int(round((stop - t0) / dt))
+    rows = []
+    slave.instantiate()
+    try:
+        slave.setupExperiment(startTime=t0)
+        for name, value in params.items():
+            v = by_name[name]
+            if v.type == "Boolean":
+                slave.setBoolean([v.valueReference], [bool(value)])
+            elif v.type == "String":
+                slave.setString([v.valueReference], [str(value)])
+            else:
+                slave.setReal([v.valueReference], [float(value)])
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        for k in range(n + 1):
+            t = t0 + k * dt
+            if names:  # the value after any change at t (the last row at or before t)
+                i = int(np.searchsorted(signal["time"], t + 1e-9, side="right")) - 1
+                slave.setReal(in_vrs, [float(signal[c][i]) for c in names])
+            rows.append((t, *slave.getReal(out_vrs)))
+            if k < n:
+                slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+        slave.terminate()
+    finally:
+        slave.freeInstance()
+    return np.array(rows, dtype=[("time", float)] + [(o, float) for o in outputs])
+
+
 def run_pair(fmu, params: dict, signal: np.ndarray, stop: float, dt: float,
              rtol: float = 1e-10) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """(ME result at the left limits of its output grid, CS result, the Real outputs) of
-    ``fmu`` over ``[signal start, stop]``: CS steps of ``dt``, ME output every ``dt``."""
+    """(ME result, CS result, the Real outputs) of ``fmu`` over ``[signal start, stop]``, both
+    on the grid of ``dt`` with the inputs after any change at a grid time."""
     outputs = real_outputs(fmu)
     start = float(signal["time"][0])
-    common = dict(start_time=start, stop_time=stop, start_values=params, input=signal,
-                  output=outputs, output_interval=dt, validate=True)
     me = simulate_fmu(str(fmu), fmi_type="ModelExchange", solver="CVode",
-                      relative_tolerance=rtol, **common)
-    cs = simulate_fmu(str(fmu), fmi_type="CoSimulation", step_size=dt, **common)
-    # at an event FMPy records the time twice (before, after): the left limit is what a
-    # step that ends there reports (its inputs were held up to it)
-    _, first = np.unique(me["time"], return_index=True)
-    return me[first], cs, outputs
+                      relative_tolerance=rtol, start_time=start, stop_time=stop,
+                      start_values=params, input=signal, output=outputs, output_interval=dt,
+                      validate=True)
+    cs = _cs_after_inputs(fmu, params, signal, stop, dt, outputs)
+    # at an event FMPy records the time twice: the last row is the one after the event. An
+    # input change's time (the signal's grid) and FMPy's output time (start + n dt) may differ
+    # in the last bits: rows within 1e-9 s are one time.
+    key = np.round(me["time"], 9)
+    last = np.r_[np.nonzero(np.diff(key))[0], len(key) - 1]
+    return me[last], cs, outputs
 
 
 def worst(me: np.ndarray, cs: np.ndarray, outputs: list[str]) -> dict[str, float]:
