@@ -185,7 +185,7 @@ def _me_lines(cls) -> list[str]:
                 raise BuildError(f"{name}.STATES: {n!r} is not a Real output")
     lines = [f"#define MODEL_EXCHANGE {int(bool(getattr(cls, 'MODEL_EXCHANGE', False)))}",
              f"#define MODEL_NX {len(pairs)}",
-             f"#define MODEL_NZ {int(getattr(cls, 'EVENT_INDICATORS', 0))}"]
+             f"#define MODEL_NZ {len(getattr(cls, 'EVENT_INDICATORS', ()))}"]
     if pairs:
         nominals = [_c_double(float(nominal_of(by_name[s]) or 1.0), f"{name}.{s}.nominal")
                     for s, _ in pairs]
@@ -512,7 +512,8 @@ def _pack(cls, model_c: Path, fmi_version: int, src: Path, binaries: dict, resou
         generation_tool=f"Newt build_native.py (C99, fmus_native; build {bid[:12]})",
         source_files=c_files, model_exchange=cls.MODEL_EXCHANGE)
     if fmi_version == 3:
-        md = fmi3_description.model_description(md)
+        md = fmi3_description.model_description(
+            md, cls.EVENT_INDICATORS if cls.MODEL_EXCHANGE else ())
         _write_xml(fmi3_description.build_description(name, c_files, "-ffp-contract=off"),
                    root / "sources" / "buildDescription.xml")
     _write_xml(md, root / "modelDescription.xml")

@@ -14,10 +14,15 @@ dependencies, default experiment, log categories), two spellings of them. The tr
 * ``ModelStructure`` ``Unknown index`` (1-based indices) -> ``Output``/``InitialUnknown``
   ``valueReference`` with the dependencies as value references;
 * the ``CoSimulation`` capabilities in FMI 3.0 names (``canGetAndSetFMUState``, ...; no event
-  mode, no intermediate update, no early return); the C files move to ``buildDescription.xml``.
+  mode, no intermediate update, no early return); the C files move to ``buildDescription.xml``;
+* ``ModelExchange`` likewise; a state's ``derivative`` index -> the state's value reference,
+  ``Derivatives`` -> ``ContinuousStateDerivative``; FMI 3.0 names every event indicator by a
+  variable: each of ``event_indicators`` (name, unit, description) is a local continuous
+  Float64 after ``time`` (value references n + 1, n + 2, ...; the layer reads the indicator
+  there) and an ``EventIndicator`` of the ModelStructure.
 
-API: ``model_description(fmi2_root) -> Element``, ``build_description(model_identifier,
-c_files) -> Element``.
+API: ``model_description(fmi2_root, event_indicators=()) -> Element``,
+``build_description(model_identifier, c_files) -> Element``.
 """
 
 from __future__ import annotations
@@ -60,9 +65,15 @@ def _one(parent: Element, tag: str) -> Element:
     return found
 
 
-def model_description(fmi2: Element) -> Element:
-    """The FMI 3.0 co-simulation ``fmiModelDescription`` of the FMI 2.0 element ``fmi2``
-    (``newt_fmu_xml.model_description``)."""
+_ME_FMI2_TO_FMI3 = {k: v for k, v in _CS_FMI2_TO_FMI3.items()
+                    if k not in ("canHandleVariableCommunicationStepSize",
+                                 "maxOutputDerivativeOrder")}
+
+
+def model_description(fmi2: Element, event_indicators=()) -> Element:
+    """The FMI 3.0 ``fmiModelDescription`` of the FMI 2.0 element ``fmi2``
+    (``newt_fmu_xml.model_description``); ``event_indicators``: (name, unit, description) of
+    each of its ``numberOfEventIndicators`` (Model Exchange)."""
     if fmi2.get("fmiVersion") != "2.0":
         raise ValueError(f"expected an FMI 2.0 modelDescription, got {fmi2.get('fmiVersion')}")
     attrib = {"fmiVersion": "3.0"}
@@ -74,6 +85,17 @@ def model_description(fmi2: Element) -> Element:
             attrib[key] = fmi2.get(key)
     root = Element("fmiModelDescription", {k: v for k, v in attrib.items() if v is not None})
 
+    me2 = fmi2.find("ModelExchange")
+    if len(event_indicators) != int(fmi2.get("numberOfEventIndicators") or 0):
+        raise ValueError(f"{len(event_indicators)} event indicators named, the FMI 2.0 "
+                         f"description has {fmi2.get('numberOfEventIndicators')}")
+    if me2 is not None:
+        me = {new: me2.get(old) for old, new in _ME_FMI2_TO_FMI3.items()
+              if me2.get(old) is not None}
+        me.update(needsCompletedIntegratorStep="false", providesAdjointDerivatives="false",
+                  providesPerElementDependencies="false",
+                  providesEvaluateDiscreteStates="false")
+        SubElement(root, "ModelExchange", me)
     cs2 = _one(fmi2, "CoSimulation")
     cs = {new: cs2.get(old) for old, new in _CS_FMI2_TO_FMI3.items() if cs2.get(old) is not None}
     cs.update(_CS_FMI3_ONLY)
@@ -100,8 +122,9 @@ def model_description(fmi2: Element) -> Element:
     SubElement(root, "DefaultExperiment", dict(_one(fmi2, "DefaultExperiment").attrib))
 
     mv = SubElement(root, "ModelVariables")
-    vrs = []  # FMI 2.0 index (1-based) -> value reference
-    n_vars = len(_one(fmi2, "ModelVariables"))
+    # FMI 2.0 index (1-based) - 1 -> value reference
+    vrs = [sv.get("valueReference") for sv in _one(fmi2, "ModelVariables")]
+    n_vars = len(vrs)
     SubElement(mv, "Float64", {"name": "time", "valueReference": str(n_vars),
                                "description": "simulation time (the independent variable)",
                                "causality": "independent", "variability": "continuous",
@@ -112,13 +135,14 @@ def model_description(fmi2: Element) -> Element:
             raise ValueError(f"{sv.get('name')}: FMI 2.0 type {typed.tag} has no FMI 3.0 twin")
         attrib = {k: sv.get(k) for k in ("name", "valueReference", "description", "causality",
                                          "variability", "initial") if sv.get(k) is not None}
-        vrs.append(sv.get("valueReference"))
         start = typed.get("start")
         for key in ("unit", "nominal", "min", "max"):
             if typed.get(key) is not None:
                 attrib[key] = typed.get(key)
         if start is not None and typed.tag != "String":
             attrib["start"] = start
+        if typed.get("derivative") is not None:
+            attrib["derivative"] = vrs[int(typed.get("derivative")) - 1]
         var = SubElement(mv, TYPES[typed.tag], attrib)
         if start is not None and typed.tag == "String":
             SubElement(var, "Start", {"value": start})
@@ -128,13 +152,24 @@ def model_description(fmi2: Element) -> Element:
             return {}
         return {"dependencies": " ".join(vrs[int(i) - 1] for i in deps.split())}
 
+    indicator_vrs = []
+    for k, (name, unit, description) in enumerate(event_indicators):
+        indicator_vrs.append(str(n_vars + 1 + k))
+        SubElement(mv, "Float64", {"name": name, "valueReference": indicator_vrs[-1],
+                                   "description": description, "causality": "local",
+                                   "variability": "continuous", "initial": "calculated",
+                                   "unit": unit})
+
     ms = SubElement(root, "ModelStructure")
     ms2 = _one(fmi2, "ModelStructure")
-    for section, tag in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
+    for section, tag in (("Outputs", "Output"), ("Derivatives", "ContinuousStateDerivative"),
+                         ("InitialUnknowns", "InitialUnknown")):
         part = ms2.find(section)
         for unknown in (part if part is not None else ()):
             SubElement(ms, tag, {"valueReference": vrs[int(unknown.get("index")) - 1],
                                  **refs(unknown.get("dependencies"))})
+    for vr in indicator_vrs:
+        SubElement(ms, "EventIndicator", {"valueReference": vr})
     return root
 
 

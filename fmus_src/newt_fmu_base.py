@@ -104,10 +104,11 @@ class NewtFmuBase(Fmi2Slave):
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 1.0
     # the native twins' Model Exchange interface: (state, derivative) pairs of variable names, in
-    # the order of the continuous-state vector, and the number of event indicators
+    # the order of the continuous-state vector, and the event indicators as (name, unit,
+    # description) (FMI 3.0 declares them as local variables)
     MODEL_EXCHANGE = False  # the native twins declare a ModelExchange interface
     STATES: Sequence[tuple] = ()
-    EVENT_INDICATORS = 0
+    EVENT_INDICATORS: Sequence[tuple] = ()
     # set by build_fmus.py in the bundled copy of each script: the content hash of the build
     BUILD_ID = ""
     MODEL_VERSION = "0.1.0"

@@ -15,6 +15,7 @@ from newt_physics.parameters import parameter_set
 
 _P = parameter_set("half-vehicle")
 _ROAD_F, _ROAD_R = ("y_gf",), ("y_gr",)
+_ALL_INPUTS = ("y_gf", "y_gr", "a", "F_D", "F_r", "F_link_f")
 
 
 class HalfVehicleBody(NewtFmuBase):
@@ -96,7 +97,21 @@ class HalfVehicleBody(NewtFmuBase):
         cparam("f_pitch", "Hz", "pitch mode frequency of the linear model"),
         cparam("zeta_heave", "1", "heave mode damping ratio"),
         cparam("zeta_pitch", "1", "pitch mode damping ratio"),
+        # the time derivatives of the velocity states (Model Exchange's derivatives)
+        out("a_s", "m/s2", "sprung CoG vertical acceleration dz_s/dt, up", depends=_ALL_INPUTS),
+        out("alpha", "rad/s2", "pitch acceleration domega/dt, positive nose up", nominal=1.0,
+            depends=_ALL_INPUTS),
+        out("a_uf", "m/s2", "front wheel centre acceleration dz_uf/dt, up", depends=_ALL_INPUTS),
+        out("a_ur", "m/s2", "rear wheel centre acceleration dz_ur/dt, up", depends=_ALL_INPUTS),
     ]
+    MODEL_EXCHANGE = True
+    STATES = (("y_s", "z_s"), ("theta", "omega"), ("y_uf", "z_uf"), ("y_ur", "z_ur"),
+              ("z_s", "a_s"), ("omega", "alpha"), ("z_uf", "a_uf"), ("z_ur", "a_ur"))
+    EVENT_INDICATORS = (
+        ("tyre_gap_f", "m", "front tyre lift-off indicator y_uf - y_gf - N_f0 / k_tf, > 0 "
+         "airborne (tyre_lift_off; 1 with linear tyres)"),
+        ("tyre_gap_r", "m", "rear tyre lift-off indicator y_ur - y_gr - N_r0 / k_tr, > 0 "
+         "airborne (tyre_lift_off; 1 with linear tyres)"))
     EQUATIONS = [
         ("geometry", "m_s = m - m_uf - m_ur, m x_g = m_s l_f + m_ur b, "
                      "m h_g = m_s h_s + m_uf yA + m_ur z_wr"),
@@ -163,4 +178,6 @@ class HalfVehicleBody(NewtFmuBase):
         (self.y_vf, self.y_vr, self.wheel_travel_f, self.wheel_travel_r, self.F_wf, self.F_cf,
          self.F_wr, self.F_cr, self.F_tf, self.F_tr, self.N_f, self.N_r, self.dN_f, self.dN_r,
          self.dN_link_r, self.contact_f, self.contact_r) = o
-        return s + o[:15]
+        d = self._disc.derivatives(s, self._inputs())
+        self.a_s, self.alpha, self.a_uf, self.a_ur = d[4:]
+        return s + o[:15] + tuple(d[4:])

@@ -24,7 +24,8 @@ class QuarterCar(NewtFmuBase):
     DEFAULT_STOP = 2.0
     MODEL_EXCHANGE = True
     STATES = (("y_v", "z_v"), ("y_u", "z_u"), ("z_v", "a_v"), ("z_u", "a_u"))
-    EVENT_INDICATORS = 1  # the tyre's gap over its lift-off point (tyre_lift_off)
+    EVENT_INDICATORS = (("tyre_gap", "m", "tyre lift-off indicator y_u - y_g - N_t0 / k_t, > 0 "
+                         "airborne (tyre_lift_off; 1 with the linear tyre)"),)
     VARIABLES = [
         physics_param("m_v", _P, min=POSITIVE),
         physics_param("m_u", _P, min=POSITIVE),

@@ -25,7 +25,8 @@ class RigidLongitudinal(NewtFmuBase):
     DEFAULT_STOP = 10.0
     MODEL_EXCHANGE = True
     STATES = (("x", "v"), ("v", "a"))
-    EVENT_INDICATORS = 1  # the speed: the stop at v = 0
+    EVENT_INDICATORS = (("stop_indicator", "m/s", "the speed v: the stop into the braking "
+                         "hold where it reaches 0"),)
     VARIABLES = [
         physics_param("m", _P, min=POSITIVE),
         physics_param("g", _P, min=POSITIVE),

@@ -77,7 +77,7 @@ def model_description(cls, *, guid: str, generation_tool: str, needs_execution_t
         license=cls.license,
         generationTool=generation_tool,
         variableNamingConvention="flat",
-        numberOfEventIndicators=str(int(cls.EVENT_INDICATORS) if model_exchange else 0),
+        numberOfEventIndicators=str(len(cls.EVENT_INDICATORS) if model_exchange else 0),
     ))
     options = dict(
         modelIdentifier=cls.__name__,

@@ -17,6 +17,7 @@
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 printf instead of msvcrt's */
 #endif
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -25,10 +26,10 @@
 #include "newt_layer.h"
 
 /* FMI 3.0 has no stepFailed state */
-#define F3_ANY (S_INST | S_INIT | S_STEP | S_TERM | S_ERROR)
+#define F3_ANY (S_INST | S_INIT | S_STEP | S_TERM | S_ERROR | S_ME)
 #define F3_GET F3_ANY
-#define F3_SET (S_INST | S_INIT | S_STEP)
-#define F3_AFTER_INIT (S_STEP | S_TERM | S_ERROR)
+#define F3_SET (S_INST | S_INIT | S_STEP | S_ME)
+#define F3_AFTER_INIT (S_STEP | S_TERM | S_ERROR | S_ME)
 
 const int NL_STATES = F3_ANY;
 const char NL_STOP_FROM[] = "fmi3EnterInitializationMode";
@@ -40,6 +41,8 @@ const char *nl_state_name(int st)
     case S_INST: return "Instantiated";
     case S_INIT: return "InitializationMode";
     case S_STEP: return "StepMode";
+    case S_EVENT: return "EventMode";
+    case S_CONT: return "ContinuousTimeMode";
     default: return "Terminated"; /* after fmi3Terminate or an error */
     }
 }
@@ -61,9 +64,6 @@ void nl_emit(NlAnyFn logger, void *env, const char *instance, NlStatus status,
     ((fmi3LogMessageCallback)logger)(env, (fmi3Status)status, category, esc);
 }
 
-#define NOT_CS_ONLY(fname)                                                                    \
-    MODEL_NAME " is a co-simulation FMU only (" fname " needs the Model Exchange interface)"
-
 /* ---- life cycle --------------------------------------------------------------------------- */
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -82,11 +82,19 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
-    (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
-    nl_log_early((NlAnyFn)logMessage, instanceEnvironment, instanceName ? instanceName : "",
-                 "fmi3InstantiateModelExchange: " MODEL_NAME " is a co-simulation FMU only "
-                 "(use fmi3InstantiateCoSimulation)");
-    return NULL;
+    NewtInstance *inst;
+    (void)visible;
+    if (!MODEL_EXCHANGE) {
+        nl_log_early((NlAnyFn)logMessage, instanceEnvironment, instanceName ? instanceName : "",
+                     "fmi3InstantiateModelExchange: " MODEL_NAME " is a co-simulation FMU only "
+                     "(use fmi3InstantiateCoSimulation)");
+        return NULL;
+    }
+    inst = nl_instantiate("fmi3InstantiateModelExchange", instanceName, instantiationToken,
+                          "instantiationToken", resourcePath, 0, (NlAnyFn)logMessage,
+                          instanceEnvironment, loggingOn);
+    if (inst) inst->layer->me = 1;
+    return inst;
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -163,17 +171,25 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
 {
     ENTER("fmi3ExitInitializationMode", S_INIT);
-    return nl_exit_initialization(inst); /* -> StepMode (no event mode) */
+    /* co-simulation -> StepMode (no event mode), Model Exchange -> EventMode */
+    return inst->layer->me ? nl_me_exit_initialization(inst) : nl_exit_initialization(inst);
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance c)
 {
-    return nl_unsupported(c, "fmi3EnterEventMode", F3_ANY, "hasEventMode = false");
+    NewtInstance *inst = nl_instance_of(c);
+    if (inst && !inst->layer->me)
+        return nl_unsupported(c, "fmi3EnterEventMode", F3_ANY, "hasEventMode = false");
+    {
+        ENTER("fmi3EnterEventMode", S_ME);
+        inst->layer->st = S_EVENT;
+        return fmi3OK;
+    }
 }
 
 fmi3Status fmi3Terminate(fmi3Instance c)
 {
-    ENTER("fmi3Terminate", S_STEP);
+    ENTER("fmi3Terminate", S_STEP | S_ME);
     inst->layer->st = S_TERM;
     return fmi3OK;
 }
@@ -210,7 +226,8 @@ static NlStatus scalars(NewtInstance *inst, const char *fname, size_t nvr, size_
     }
 
 GETTER(fmi3GetFloat64, NEWT_REAL, fmi3Float64,
-       vr[k] == NL_TIME_VR ? inst->time : inst->r[vr[k]])
+       vr[k] == NL_TIME_VR ? inst->time
+       : vr[k] > NL_TIME_VR ? nl_me_indicator(inst, vr[k] - NL_TIME_VR - 1) : inst->r[vr[k]])
 GETTER(fmi3GetInt32, NEWT_INTEGER, fmi3Int32, (fmi3Int32)inst->i[vr[k]])
 GETTER(fmi3GetBoolean, NEWT_BOOLEAN, fmi3Boolean, inst->i[vr[k]] != 0)
 GETTER(fmi3GetString, NEWT_STRING, fmi3String, inst->s[vr[k]])
@@ -478,87 +495,114 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
                                     fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime)
 {
-    (void)discreteStatesNeedUpdate, (void)terminateSimulation;
-    (void)nominalsOfContinuousStatesChanged, (void)valuesOfContinuousStatesChanged;
-    (void)nextEventTimeDefined, (void)nextEventTime;
-    return nl_unsupported(c, "fmi3UpdateDiscreteStates", F3_ANY, "hasEventMode = false");
+    NewtInstance *inst = nl_instance_of(c);
+    NlStatus status;
+    int changed;
+    double next;
+    if (inst && !inst->layer->me)
+        return nl_unsupported(c, "fmi3UpdateDiscreteStates", F3_ANY, "hasEventMode = false");
+    {
+        ENTER("fmi3UpdateDiscreteStates", S_EVENT);
+        NOT_NULL(discreteStatesNeedUpdate, "fmi3UpdateDiscreteStates");
+        NOT_NULL(terminateSimulation, "fmi3UpdateDiscreteStates");
+        NOT_NULL(nominalsOfContinuousStatesChanged, "fmi3UpdateDiscreteStates");
+        NOT_NULL(valuesOfContinuousStatesChanged, "fmi3UpdateDiscreteStates");
+        NOT_NULL(nextEventTimeDefined, "fmi3UpdateDiscreteStates");
+        NOT_NULL(nextEventTime, "fmi3UpdateDiscreteStates");
+        status = nl_me_update(inst, "fmi3UpdateDiscreteStates", &changed, &next);
+        if (status > NL_WARNING) return status;
+        *discreteStatesNeedUpdate = fmi3False; /* one update settles every switch */
+        *terminateSimulation = fmi3False;
+        *nominalsOfContinuousStatesChanged = fmi3False;
+        *valuesOfContinuousStatesChanged = changed ? fmi3True : fmi3False;
+        *nextEventTimeDefined = next < INFINITY ? fmi3True : fmi3False;
+        *nextEventTime = next < INFINITY ? next : 0.0;
+        return status;
+    }
 }
 
-/* ---- Model Exchange: not this interface --------------------------------------------------- */
+/* ---- Model Exchange ----------------------------------------------------------------------- */
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c)
 {
-    return nl_unsupported(c, "fmi3EnterContinuousTimeMode", F3_ANY,
-                          NOT_CS_ONLY("fmi3EnterContinuousTimeMode"));
+    ENTER("fmi3EnterContinuousTimeMode", S_EVENT);
+    inst->layer->st = S_CONT;
+    return fmi3OK;
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode,
                                        fmi3Boolean *terminateSimulation)
 {
-    (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode, (void)terminateSimulation;
-    return nl_unsupported(c, "fmi3CompletedIntegratorStep", F3_ANY,
-                          NOT_CS_ONLY("fmi3CompletedIntegratorStep"));
+    ENTER("fmi3CompletedIntegratorStep", S_CONT);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    NOT_NULL(enterEventMode, "fmi3CompletedIntegratorStep");
+    NOT_NULL(terminateSimulation, "fmi3CompletedIntegratorStep");
+    *enterEventMode = fmi3False; /* no step events: every event is a state or time event */
+    *terminateSimulation = fmi3False;
+    return fmi3OK;
 }
 
 fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time)
 {
-    (void)time;
-    return nl_unsupported(c, "fmi3SetTime", F3_ANY, NOT_CS_ONLY("fmi3SetTime"));
+    ENTER("fmi3SetTime", S_ME);
+    return nl_me_set_time(inst, "fmi3SetTime", time);
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates)
 {
-    (void)continuousStates, (void)nContinuousStates;
-    return nl_unsupported(c, "fmi3SetContinuousStates", F3_ANY,
-                          NOT_CS_ONLY("fmi3SetContinuousStates"));
+    ENTER("fmi3SetContinuousStates", S_CONT);
+    return nl_me_set_states(inst, "fmi3SetContinuousStates", continuousStates,
+                            nContinuousStates);
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[],
                                              size_t nContinuousStates)
 {
-    (void)derivatives, (void)nContinuousStates;
-    return nl_unsupported(c, "fmi3GetContinuousStateDerivatives", F3_ANY,
-                          NOT_CS_ONLY("fmi3GetContinuousStateDerivatives"));
+    ENTER("fmi3GetContinuousStateDerivatives", S_INIT | S_ME | S_TERM | S_ERROR);
+    return nl_me_get_derivatives(inst, "fmi3GetContinuousStateDerivatives", derivatives,
+                                 nContinuousStates);
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[],
                                   size_t nEventIndicators)
 {
-    (void)eventIndicators, (void)nEventIndicators;
-    return nl_unsupported(c, "fmi3GetEventIndicators", F3_ANY,
-                          NOT_CS_ONLY("fmi3GetEventIndicators"));
+    ENTER("fmi3GetEventIndicators", S_INIT | S_ME | S_TERM | S_ERROR);
+    return nl_me_get_event_indicators(inst, "fmi3GetEventIndicators", eventIndicators,
+                                      nEventIndicators);
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[],
                                    size_t nContinuousStates)
 {
-    (void)continuousStates, (void)nContinuousStates;
-    return nl_unsupported(c, "fmi3GetContinuousStates", F3_ANY,
-                          NOT_CS_ONLY("fmi3GetContinuousStates"));
+    ENTER("fmi3GetContinuousStates", S_INIT | S_ME | S_TERM | S_ERROR);
+    return nl_me_get_states(inst, "fmi3GetContinuousStates", continuousStates,
+                            nContinuousStates);
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[],
                                              size_t nContinuousStates)
 {
-    (void)nominals, (void)nContinuousStates;
-    return nl_unsupported(c, "fmi3GetNominalsOfContinuousStates", F3_ANY,
-                          NOT_CS_ONLY("fmi3GetNominalsOfContinuousStates"));
+    ENTER("fmi3GetNominalsOfContinuousStates", S_INST | S_INIT | S_ME | S_TERM | S_ERROR);
+    return nl_me_get_nominals(inst, "fmi3GetNominalsOfContinuousStates", nominals,
+                              nContinuousStates);
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators)
 {
-    (void)nEventIndicators;
-    return nl_unsupported(c, "fmi3GetNumberOfEventIndicators", F3_ANY,
-                          NOT_CS_ONLY("fmi3GetNumberOfEventIndicators"));
+    ENTER("fmi3GetNumberOfEventIndicators", F3_ANY);
+    NOT_NULL(nEventIndicators, "fmi3GetNumberOfEventIndicators");
+    *nEventIndicators = MODEL_NZ;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates)
 {
-    (void)nContinuousStates;
-    return nl_unsupported(c, "fmi3GetNumberOfContinuousStates", F3_ANY,
-                          NOT_CS_ONLY("fmi3GetNumberOfContinuousStates"));
+    ENTER("fmi3GetNumberOfContinuousStates", F3_ANY);
+    NOT_NULL(nContinuousStates, "fmi3GetNumberOfContinuousStates");
+    *nContinuousStates = MODEL_NX;
+    return fmi3OK;
 }
 
 /* ---- co-simulation ------------------------------------------------------------------------ */

@@ -155,6 +155,8 @@ NlStatus nl_me_get_derivatives(NewtInstance *inst, const char *fname, double dx[
 NlStatus nl_me_get_nominals(NewtInstance *inst, const char *fname, double x[], size_t nx);
 NlStatus nl_me_get_event_indicators(NewtInstance *inst, const char *fname, double z[],
                                     size_t nz);
+/* event indicator k at the current values (0 before the model is built) */
+double nl_me_indicator(NewtInstance *inst, size_t k);
 /* the event update of Event Mode: *states_changed, *next_time (INFINITY: no time event) */
 NlStatus nl_me_update(NewtInstance *inst, const char *fname, int *states_changed,
                       double *next_time);

@@ -155,3 +155,12 @@ NlStatus nl_me_update(NewtInstance *inst, const char *fname, int *states_changed
     }
     return NL_OK;
 }
+
+double nl_me_indicator(NewtInstance *inst, size_t k)
+{
+    double z[MODEL_NZ > 0 ? MODEL_NZ : 1];
+    size_t nz = MODEL_NZ; /* a variable: no "always true" comparison for MODEL_NZ = 0 */
+    if (k >= nz || !inst->layer->built) return 0.0;
+    model_event_indicators(inst, z);
+    return z[k];
+}

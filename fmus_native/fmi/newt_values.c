@@ -224,6 +224,15 @@ static int check_refs(NewtInstance *inst, const char *fname, const NlRef vr[], s
                     TYPE_NAMES[t]);
             return -1;
         }
+        if (NL_HAS_TIME && vr[k] > NL_TIME_VR && vr[k] <= NL_TIME_VR + MODEL_NZ) {
+            /* an event indicator (FMI 3.0 names each by a local variable) */
+            if (t == NEWT_REAL && !set && (inst->layer->st & (S_RUNNING | S_ERROR))) continue;
+            nl_fail(inst, "%s: valueReference %u (event indicator %u) is not a %s %s variable%s",
+                    fname, (unsigned)vr[k], (unsigned)(vr[k] - NL_TIME_VR - 1),
+                    set ? "settable now" : "readable", TYPE_NAMES[t],
+                    set || t != NEWT_REAL ? "" : " before the initialisation");
+            return -1;
+        }
         if (vr[k] >= (NlRef)NVARS) {
             nl_fail(inst, "%s: valueReference %u does not exist", fname, (unsigned)vr[k]);
             return -1;

@@ -483,14 +483,25 @@ int model_evaluate(NewtInstance *inst)
     double y_vf = x[0] + c->l_f * x[1], y_vr = x[0] - c->l_r * x[1];
     double wt_f = y_vf - x[2], wt_r = y_vr - x[3];
     double F_tf = c->k_tf * (x[2] - r[VR_y_gf]), F_tr = c->k_tr * (x[3] - r[VR_y_gr]);
-    double N_f, N_r;
-    int k;
+    double N_f, N_r, in6[6], u[NU];
+    int k, mode = 0;
     static const int states[NX] = {VR_y_s, VR_theta, VR_y_uf, VR_y_ur, VR_z_s, VR_omega,
                                    VR_z_uf, VR_z_ur};
-    if (c->lift_off && F_tf > c->N_f0)
+    static const int accelerations[4] = {VR_a_s, VR_alpha, VR_a_uf, VR_a_ur};
+    if (c->lift_off && F_tf > c->N_f0) {
         F_tf = c->N_f0; /* airborne: total tyre load 0 */
-    if (c->lift_off && F_tr > c->N_r0)
+        mode |= 1;
+    }
+    if (c->lift_off && F_tr > c->N_r0) {
         F_tr = c->N_r0;
+        mode |= 2;
+    }
+    /* Discretisation.derivatives: dx/dt = A x + B u of the contact mode, the velocity rows */
+    held_inputs(r, in6);
+    inputs_for(c, in6, mode, u);
+    for (k = 0; k < 4; k++)
+        r[accelerations[k]] = dot8(c->A[mode] + NX * (4 + k), x) +
+                              dot8(c->B[mode] + NU * (4 + k), u);
     N_f = c->N_f0 - F_tf;
     N_r = c->N_r0 - F_tr;
     for (k = 0; k < NX; k++)
@@ -523,8 +534,10 @@ void model_free_cache(NewtInstance *inst)
     inst->cache = NULL;
 }
 
-/* ---- Model Exchange hooks: the continuous states are State.x, the event indicators the
- * tyres' gaps over their lift-off points (tyre_lift_off; 1 with linear tyres) ------------- */
+/* ---- Model Exchange: x' = A x + B u of the contact mode, i.e. (z_s, omega, z_uf, z_ur, a_s,
+ * alpha, a_uf, a_ur) of model_evaluate; the tyre forces capped at N_t0 are continuous across
+ * lift-off and touch-down, whose gaps are the event indicators (the mode follows from the
+ * state; 1 with linear tyres, which never switch) ------------------------------------------ */
 
 void model_set_states(NewtInstance *inst, const double *x)
 {

@@ -418,6 +418,17 @@ class Discretisation(lift_off.LiftOffStepping):
     def outputs(self, state, inputs) -> Outputs:
         return outputs(self.p, state, inputs, self.tyre_lift_off, self.geom)
 
+    def derivatives(self, state, inputs) -> tuple:
+        """dx/dt = A x + B u of the contact mode of ``state`` (a tyre airborne while its force
+        k_t (y_u - y_g) exceeds N_t0, as in :func:`outputs`): the right-hand side the exact
+        zero-order hold integrates, as plain floats."""
+        x = np.asarray(state, dtype=float)
+        g = self.geom
+        mode = (bool(self.tyre_lift_off and self.p.k_tf * (x[2] - inputs[0]) > g.N_f0),
+                bool(self.tyre_lift_off and self.p.k_tr * (x[3] - inputs[1]) > g.N_r0))
+        A, B = self._ss[mode]
+        return tuple(float(v) for v in A @ x + B @ self._u(inputs, mode))
+
 
 def simulate(p: HalfVehicleParams, t, inputs, x0=None, tyre_lift_off: bool = False,
              rtol: float = 1e-10, atol: float = 1e-12, max_step: float = np.inf) -> np.ndarray:

@@ -310,7 +310,9 @@ def _fine_reference(p, steps, h_fine: float = 1e-5):
 
     def row(x, u):
         o = d.outputs(x, u)
-        return dict(zip(STATES, x, strict=True)) | o._asdict()
+        accelerations = dict(zip(("a_s", "alpha", "a_uf", "a_ur"), d.derivatives(x, u)[4:],
+                                 strict=True))
+        return dict(zip(STATES, x, strict=True)) | o._asdict() | accelerations
 
     rows, switches, contact = [row(x, u)], 0, True
     for h, inputs in steps:

@@ -36,7 +36,7 @@ WINDOWS = [
     ("RoadProfile", 14.60, 14.95, "the pothole"),
     ("FrontKinematics", 14.60, 14.95, "the pothole"),
 ]
-ME_FMUS = sorted({w[0] for w in WINDOWS})
+ME_FMUS = sorted({w[0] for w in WINDOWS})  # HalfVehicleBody: below
 
 
 def _params(name: str, sig: dict, t0: float) -> dict:
@@ -95,6 +95,24 @@ def test_me_interface_is_declared(native_fmus):
     assert md.modelExchange is not None and md.coSimulation is not None
     assert [(d.variable.derivative.name, d.variable.name) for d in md.derivatives] == \
         [tuple(p) for p in QuarterCar.STATES]
-    assert md.numberOfEventIndicators == QuarterCar.EVENT_INDICATORS == 1
-    for name in ME_FMUS:
+    assert md.numberOfEventIndicators == len(QuarterCar.EVENT_INDICATORS) == 1
+    for name in ME_FMUS + ["HalfVehicleBody"]:
         assert validate_fmu(str(native_fmus[name])) == [], name
+
+
+def test_half_vehicle_me_agrees_with_cs_through_both_flights(native_fmus):
+    """HalfVehicleBody (not in the default scenario): a 0.1 m step under each tyre throws it
+    off the road in turn, braking at 1 s; both tyres' lift-off and touch-down are events."""
+    t = np.round(np.arange(0.0, 1.5 + 1e-9, DT), 9)
+    signal = held_signal(t, {"y_gf": np.where((t >= 0.1) & (t < 0.2), 0.1, 0.0),
+                             "y_gr": np.where((t >= 0.5) & (t < 0.6), 0.1, 0.0),
+                             "a": np.where(t > 1.0, -3.0, 0.0)})
+    me, cs, outputs = run_pair(native_fmus["HalfVehicleBody"], {"tyre_lift_off": True}, signal,
+                               1.5, DT)
+    ratios = worst(me, cs, outputs)
+    k = max(ratios, key=ratios.get)
+    print(f"\nHalfVehicleBody ME vs CS, two flights: worst {k} {ratios[k]:.3g} of range")
+    assert ratios[k] <= TOLERANCE, ratios
+    for r in (me, cs):  # each tyre leaves the road and lands again
+        for n in ("N_f", "N_r"):
+            assert r[n].min() == pytest.approx(0.0, abs=1e-6) and r[n][-1] > 0.0
