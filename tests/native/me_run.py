@@ -44,12 +44,17 @@ def _cs_after_inputs(fmu, params: dict, signal: np.ndarray, stop: float, dt: flo
     right-hand limit FMPy's ME result shows at an input change."""
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
 
     md = read_model_description(str(fmu))
+    fmi3 = md.fmiVersion.startswith("3")
     by_name = {v.name: v for v in md.modelVariables}
     unzipdir = extract(str(fmu))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="cs")
+    slave = (FMU3Slave if fmi3 else FMU2Slave)(
+        guid=md.guid, unzipDirectory=unzipdir,
+        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="cs")
+    set_real = slave.setFloat64 if fmi3 else slave.setReal
+    get_real = slave.getFloat64 if fmi3 else slave.getReal
     names = [n for n in signal.dtype.names if n != "time"]
     in_vrs = [by_name[n].valueReference for n in names]
     out_vrs = [by_name[n].valueReference for n in outputs]
@@ -58,7 +63,8 @@ def _cs_after_inputs(fmu, params: dict, signal: np.ndarray, stop: float, dt: flo
     rows = []
     slave.instantiate()
     try:
-        slave.setupExperiment(startTime=t0)
+        if not fmi3:
+            slave.setupExperiment(startTime=t0)
         for name, value in params.items():
             v = by_name[name]
             if v.type == "Boolean":
@@ -66,15 +72,18 @@ def _cs_after_inputs(fmu, params: dict, signal: np.ndarray, stop: float, dt: flo
             elif v.type == "String":
                 slave.setString([v.valueReference], [str(value)])
             else:
-                slave.setReal([v.valueReference], [float(value)])
-        slave.enterInitializationMode()
+                set_real([v.valueReference], [float(value)])
+        if fmi3:
+            slave.enterInitializationMode(startTime=t0)
+        else:
+            slave.enterInitializationMode()
         slave.exitInitializationMode()
         for k in range(n + 1):
             t = t0 + k * dt
             if names:  # the value after any change at t (the last row at or before t)
                 i = int(np.searchsorted(signal["time"], t + 1e-9, side="right")) - 1
-                slave.setReal(in_vrs, [float(signal[c][i]) for c in names])
-            rows.append((t, *slave.getReal(out_vrs)))
+                set_real(in_vrs, [float(signal[c][i]) for c in names])
+            rows.append((t, *get_real(out_vrs)))
             if k < n:
                 slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
         slave.terminate()

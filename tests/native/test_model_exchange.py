@@ -1,4 +1,5 @@
-"""The native twins' FMI 2.0 Model Exchange interface against their co-simulation interface.
+"""The native twins' Model Exchange interface (FMI 2.0 and 3.0) against their co-simulation
+interface.
 
 The same FMU, driven by FMPy with the default scenario's inputs held over its 1 ms steps:
 through ``ModelExchange`` (FMPy's CVode at a tight tolerance, the input changes as events,
@@ -47,13 +48,13 @@ def _params(name: str, sig: dict, t0: float) -> dict:
     return params
 
 
-def _compare(native_fmus, python_fmus, tmp_path_factory, name, t0, t1, what):
+def _compare(fmus, python_fmus, tmp_path_factory, name, t0, t1, what, fmi=2):
     sig = default_inputs(python_fmus, tmp_path_factory)
     t = sig["time"]
     t0 = float(t[0]) if t0 is None else t0
     t1 = float(t[-1]) if t1 is None else t1
     m = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
-    fmu = native_fmus[name]
+    fmu = fmus[name]
     md = read_model_description(str(fmu))
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]
     signal = held_signal(t[m], {n: sig[f"{name}.{n}"][m] for n in inputs}) if inputs else \
@@ -62,7 +63,8 @@ def _compare(native_fmus, python_fmus, tmp_path_factory, name, t0, t1, what):
     assert len(cs) == int(m.sum()) and me["time"][-1] == pytest.approx(cs["time"][-1])
     ratios = worst(me, cs, outputs)
     k = max(ratios, key=ratios.get)
-    print(f"\n{name} ME vs CS, {t0:g}-{t1:g} s ({what}): worst {k} {ratios[k]:.3g} of range")
+    print(f"\n{name} FMI {fmi}.0 ME vs CS, {t0:g}-{t1:g} s ({what}): worst {k} "
+          f"{ratios[k]:.3g} of range")
     assert ratios[k] <= TOLERANCE, ratios
     return me, cs
 
@@ -79,13 +81,23 @@ def test_me_agrees_with_cs(native_fmus, python_fmus, tmp_path_factory, name, t0,
             assert r["v"].min() == 0.0 and r["v"].max() > 0.0
 
 
+@pytest.mark.parametrize("name,t0,t1,what", [WINDOWS[0], WINDOWS[2]],
+                         ids=["QuarterCar-pothole", "RigidLongitudinal-stop"])
+def test_fmi3_me_agrees_with_cs(native_fmi3_fmus, python_fmus, tmp_path_factory, name, t0, t1,
+                                what):
+    _compare(native_fmi3_fmus, python_fmus, tmp_path_factory, name, t0, t1, what, fmi=3)
+
+
 @pytest.mark.long
+@pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("name", ME_FMUS)
-def test_me_agrees_with_cs_whole_scenario(native_fmus, python_fmus, tmp_path_factory, name):
-    _compare(native_fmus, python_fmus, tmp_path_factory, name, None, None, "the default scenario")
+def test_me_agrees_with_cs_whole_scenario(native_fmus, native_fmi3_fmus, python_fmus,
+                                          tmp_path_factory, name, fmi):
+    _compare(native_fmus if fmi == 2 else native_fmi3_fmus, python_fmus, tmp_path_factory, name,
+             None, None, "the default scenario", fmi)
 
 
-def test_me_interface_is_declared(native_fmus):
+def test_me_interface_is_declared(native_fmus, native_fmi3_fmus):
     """The states and derivatives of the declaration, in a validated modelDescription."""
     from fmpy.validation import validate_fmu
 
@@ -96,22 +108,30 @@ def test_me_interface_is_declared(native_fmus):
     assert [(d.variable.derivative.name, d.variable.name) for d in md.derivatives] == \
         [tuple(p) for p in QuarterCar.STATES]
     assert md.numberOfEventIndicators == len(QuarterCar.EVENT_INDICATORS) == 1
+    md3 = read_model_description(str(native_fmi3_fmus["QuarterCar"]))
+    assert md3.modelExchange is not None and md3.coSimulation is not None
+    assert [(d.variable.derivative.name, d.variable.name) for d in md3.derivatives] == \
+        [tuple(p) for p in QuarterCar.STATES]
+    assert [e.variable.name for e in md3.eventIndicators] == ["tyre_gap"]
     for name in ME_FMUS + ["HalfVehicleBody"]:
         assert validate_fmu(str(native_fmus[name])) == [], name
+        assert validate_fmu(str(native_fmi3_fmus[name])) == [], name
 
 
-def test_half_vehicle_me_agrees_with_cs_through_both_flights(native_fmus):
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_half_vehicle_me_agrees_with_cs_through_both_flights(native_fmus, native_fmi3_fmus, fmi):
     """HalfVehicleBody (not in the default scenario): a 0.1 m step under each tyre throws it
     off the road in turn, braking at 1 s; both tyres' lift-off and touch-down are events."""
     t = np.round(np.arange(0.0, 1.5 + 1e-9, DT), 9)
     signal = held_signal(t, {"y_gf": np.where((t >= 0.1) & (t < 0.2), 0.1, 0.0),
                              "y_gr": np.where((t >= 0.5) & (t < 0.6), 0.1, 0.0),
                              "a": np.where(t > 1.0, -3.0, 0.0)})
-    me, cs, outputs = run_pair(native_fmus["HalfVehicleBody"], {"tyre_lift_off": True}, signal,
-                               1.5, DT)
+    fmus = native_fmus if fmi == 2 else native_fmi3_fmus
+    me, cs, outputs = run_pair(fmus["HalfVehicleBody"], {"tyre_lift_off": True}, signal, 1.5, DT)
     ratios = worst(me, cs, outputs)
     k = max(ratios, key=ratios.get)
-    print(f"\nHalfVehicleBody ME vs CS, two flights: worst {k} {ratios[k]:.3g} of range")
+    print(f"\nHalfVehicleBody FMI {fmi}.0 ME vs CS, two flights: worst {k} {ratios[k]:.3g} of "
+          "range")
     assert ratios[k] <= TOLERANCE, ratios
     for r in (me, cs):  # each tyre leaves the road and lands again
         for n in ("N_f", "N_r"):

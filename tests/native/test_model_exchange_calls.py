@@ -146,3 +146,43 @@ def test_fmu_state_restores_me_bitwise(native_fmus):
     assert info[3]  # valuesOfContinuousStatesChanged
     assert _vec(inst.getContinuousStates, 2) == [12.0, 0.0]
     inst.freeInstance()
+
+
+def test_fmi3_me_indicator_variables_and_state_table(native_fmi3_fmus):
+    """FMI 3.0: the same calls; each event indicator is also the local variable that names it
+    (ModelStructure/EventIndicator), readable with fmi3GetFloat64."""
+    from fmpy.fmi3 import FMU3Model
+
+    fmu = native_fmi3_fmus["QuarterCar"]
+    md = read_model_description(str(fmu))
+    (indicator,) = md.eventIndicators
+    inst = FMU3Model(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                     modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me3")
+    inst.instantiate(loggingOn=True)
+    inst.setBoolean([_vr(md, "tyre_lift_off")], [True])
+    inst.enterInitializationMode(startTime=0.0)
+    inst.exitInitializationMode()  # -> EventMode
+    with pytest.raises(FMICallException):
+        inst.fmi3SetContinuousStates(inst.component, (ctypes.c_double * 4)(), 4)  # CT mode only
+    inst.freeInstance()
+
+    inst = FMU3Model(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                     modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me3")
+    inst.instantiate(loggingOn=True)
+    inst.setBoolean([_vr(md, "tyre_lift_off")], [True])
+    inst.enterInitializationMode(startTime=0.0)
+    inst.exitInitializationMode()
+    assert inst.updateDiscreteStates()[:4] == (False, False, False, False)
+    inst.enterContinuousTimeMode()
+    k_t, n_t0 = inst.getFloat64([_vr(md, "k_t"), _vr(md, "N_t0")])
+    x = (ctypes.c_double * 4)(0.0, 0.5 * n_t0 / k_t, 0.0, 0.0)
+    inst.fmi3SetContinuousStates(inst.component, x, 4)
+    z = (ctypes.c_double * 1)()
+    inst.fmi3GetEventIndicators(inst.component, z, 1)
+    assert z[0] == pytest.approx(-0.5 * n_t0 / k_t, rel=1e-12)
+    assert inst.getFloat64([indicator.variable.valueReference]) == [z[0]]
+    dx = (ctypes.c_double * 4)()
+    inst.fmi3GetContinuousStateDerivatives(inst.component, dx, 4)
+    assert list(dx)[:2] == [0.0, 0.0] and dx[3] < 0.0  # the wheel pressed up falls back
+    inst.terminate()
+    inst.freeInstance()

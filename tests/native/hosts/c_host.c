@@ -13,6 +13,10 @@
  *     -m M       memory mode: M initialised instances held at once, bytes per instance reported
  *     -e LIBRARY,GUID,RESOURCE_URI  one more FMU (own library) stepped alongside (repeatable)
  *     -K         keep the libraries loaded at exit (no dlclose/FreeLibrary)
+ *     -x NX:NZ   FMI 2.0 Model Exchange: one instance with NX states and NZ event indicators
+ *                integrated by forward Euler at the step size, a state event at a step end
+ *                where an indicator changed sign, time events where the FMU asks; prints
+ *                "events N" too
  *     -P         allow libpython in the process (PythonFMU FMUs); by default it is an error
  *
  * Every call must return fmi2OK and every Real output must be finite. Prints one line per
@@ -169,7 +173,7 @@ typedef struct {
     Extra extra[MAX_EXTRA];
     int n_extra;
     long steps, cycles, hold;
-    int instances, allow_python, keep_loaded;
+    int instances, allow_python, keep_loaded, me_nx, me_nz;
     double h;
     Input in[MAX_IO];
     int n_in;
@@ -504,6 +508,12 @@ static int parse(int argc, char **argv, Options *o)
             o->steps = strtol(val, NULL, 10);
         else if (opt[1] == 'h')
             o->h = strtod(val, NULL);
+        else if (opt[1] == 'x') {
+            if (sscanf(val, "%d:%d", &o->me_nx, &o->me_nz) != 2 || o->me_nx < 0 ||
+                o->me_nx > MAX_IO || o->me_nz < 0 || o->me_nz > MAX_IO)
+                return -1;
+            o->me_nx += 1; /* stored + 1: 0 = co-simulation */
+        }
         else if (opt[1] == 'k')
             o->instances = atoi(val);
         else if (opt[1] == 'c')
@@ -525,6 +535,96 @@ static int parse(int argc, char **argv, Options *o)
         return -1;
     return 0;
 }
+
+#ifndef HOST_FMI3
+#define ME_FN(T, name) T *name = (T *)lib_sym(lib, #name)
+
+/* -x: one Model Exchange instance over o->steps Euler steps of o->h (the outputs read and
+ * checked after every step, printed after the last) */
+static int me_run(Lib lib, const Api *api, const Options *o)
+{
+    ME_FN(fmi2EnterEventModeTYPE, fmi2EnterEventMode);
+    ME_FN(fmi2NewDiscreteStatesTYPE, fmi2NewDiscreteStates);
+    ME_FN(fmi2EnterContinuousTimeModeTYPE, fmi2EnterContinuousTimeMode);
+    ME_FN(fmi2CompletedIntegratorStepTYPE, fmi2CompletedIntegratorStep);
+    ME_FN(fmi2SetTimeTYPE, fmi2SetTime);
+    ME_FN(fmi2SetContinuousStatesTYPE, fmi2SetContinuousStates);
+    ME_FN(fmi2GetContinuousStatesTYPE, fmi2GetContinuousStates);
+    ME_FN(fmi2GetDerivativesTYPE, fmi2GetDerivatives);
+    ME_FN(fmi2GetEventIndicatorsTYPE, fmi2GetEventIndicators);
+    ME_FN(fmi2GetNominalsOfContinuousStatesTYPE, fmi2GetNominalsOfContinuousStates);
+    size_t nx = (size_t)(o->me_nx - 1), nz = (size_t)o->me_nz, j;
+    double x[MAX_IO + 1], dx[MAX_IO + 1], z[MAX_IO + 1], zp[MAX_IO + 1], r[MAX_IO];
+    fmi2EventInfo ev;
+    fmi2Boolean enter, stop;
+    fmi2Component c;
+    long n, events = 0;
+    int k;
+    c = api->instantiate("me", fmi2ModelExchange, o->guid, o->resources, &CALLBACKS, fmi2False,
+                         fmi2False);
+    if (!c) {
+        fprintf(stderr, "c_host: fmi2Instantiate(fmi2ModelExchange) returned NULL\n");
+        return 2;
+    }
+    CHECK(fmi2GetNominalsOfContinuousStates(c, x, nx), "fmi2GetNominalsOfContinuousStates");
+    CHECK(api->setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
+    CHECK(api->enterInit(c), "fmi2EnterInitializationMode");
+    CHECK(api->exitInit(c), "fmi2ExitInitializationMode");
+    do
+        CHECK(fmi2NewDiscreteStates(c, &ev), "fmi2NewDiscreteStates");
+    while (ev.newDiscreteStatesNeeded);
+    CHECK(fmi2EnterContinuousTimeMode(c), "fmi2EnterContinuousTimeMode");
+    CHECK(fmi2GetContinuousStates(c, x, nx), "fmi2GetContinuousStates");
+    CHECK(fmi2GetEventIndicators(c, zp, nz), "fmi2GetEventIndicators");
+    for (n = 0; n < o->steps; n++) {
+        double t = (double)n * o->h, t1 = (double)(n + 1) * o->h;
+        int event = 0;
+        for (k = 0; k < o->n_in; k++) {
+            fmi2Real u = o->in[k].base + o->in[k].amp * sin(2.0 * 3.14159265358979323846 * t);
+            CHECK(api->setReal(c, &o->in[k].vr, 1, &u), "fmi2SetReal");
+        }
+        CHECK(fmi2GetDerivatives(c, dx, nx), "fmi2GetDerivatives");
+        if (ev.nextEventTimeDefined && ev.nextEventTime <= t1) {
+            t1 = ev.nextEventTime > t ? ev.nextEventTime : t1;
+            event = 1;
+        }
+        for (j = 0; j < nx; j++)
+            x[j] += (t1 - t) * dx[j];
+        CHECK(fmi2SetTime(c, t1), "fmi2SetTime");
+        CHECK(fmi2SetContinuousStates(c, x, nx), "fmi2SetContinuousStates");
+        CHECK(fmi2GetEventIndicators(c, z, nz), "fmi2GetEventIndicators");
+        for (j = 0; j < nz; j++)
+            event |= (z[j] > 0.0) != (zp[j] > 0.0);
+        CHECK(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &stop),
+              "fmi2CompletedIntegratorStep");
+        if (event || enter) {
+            events++;
+            CHECK(fmi2EnterEventMode(c), "fmi2EnterEventMode");
+            do
+                CHECK(fmi2NewDiscreteStates(c, &ev), "fmi2NewDiscreteStates");
+            while (ev.newDiscreteStatesNeeded);
+            CHECK(fmi2EnterContinuousTimeMode(c), "fmi2EnterContinuousTimeMode");
+            CHECK(fmi2GetContinuousStates(c, x, nx), "fmi2GetContinuousStates");
+            CHECK(fmi2GetEventIndicators(c, z, nz), "fmi2GetEventIndicators");
+        }
+        for (j = 0; j < nz; j++)
+            zp[j] = z[j];
+        if (o->n_out[0]) {
+            CHECK(api->getReal(c, o->out[0], (size_t)o->n_out[0], r), "fmi2GetReal");
+            for (k = 0; k < o->n_out[0]; k++)
+                if (!isfinite(r[k])) {
+                    fprintf(stderr, "c_host: Real vr %u is %g at t = %g\n", o->out[0][k], r[k],
+                            t1);
+                    return 2;
+                }
+        }
+    }
+    for (k = 0; k < o->n_out[0]; k++)
+        printf("real %u %.17g\n", o->out[0][k], r[k]);
+    printf("events %ld\n", events);
+    return finish(api, c);
+}
+#endif
 
 /* open a library, check that every FMI function is exported, fill api; NULL on error */
 static Lib load(const char *path, Api *api)
@@ -595,7 +695,7 @@ int main(int argc, char **argv)
     if (parse(argc, argv, &o) != 0) {
         fprintf(stderr, "usage: c_host LIBRARY GUID RESOURCE_URI [-n STEPS] [-h STEP] "
                         "[-u VR:BASE:AMP] [-r|-i|-b|-s VR] [-k K] [-c N] [-m M] "
-                        "[-e LIBRARY,GUID,RESOURCE_URI] [-K] [-P]\n");
+                        "[-e LIBRARY,GUID,RESOURCE_URI] [-K] [-P] [-x NX:NZ]\n");
         return 4;
     }
     setvbuf(stdout, NULL, _IOLBF, 0);
@@ -604,6 +704,11 @@ int main(int argc, char **argv)
     for (e = 0; e < o.n_extra; e++)
         if (!(extra_lib[e] = load(o.extra[e].path, &extra_api[e])))
             return 4;
+#ifndef HOST_FMI3
+    if (o.me_nx)
+        rc = me_run(lib, &api, &o);
+    else
+#endif
     if (o.cycles)
         rc = cycles(&api, &o);
     else if (o.hold)
