@@ -73,7 +73,15 @@ class GyroStabilizer(NewtFmuBase):
         cparam("K_p", "N.m", "roll gain (N.m per rad), from omega_n, zeta, a_c"),
         cparam("K_d", "N.m.s", "roll-rate gain (N.m per rad/s)"),
         cparam("K_c", "1/s", "gimbal centring gain"),
+        # the time derivatives of the rates (Model Exchange's derivatives), with the test gust
+        out("phi_ddot", "rad/s2", "roll acceleration dphi_dot/dt", nominal=1.0,
+            depends=("y_v", "z_v", "M_dist", "F_lat", "enable")),
+        out("delta_ddot", "rad/s2", "gimbal acceleration ddelta_dot/dt", nominal=1.0,
+            depends=("y_v", "z_v", "M_dist", "F_lat", "enable")),
     ]
+    MODEL_EXCHANGE = True
+    STATES = (("phi", "phi_dot"), ("phi_dot", "phi_ddot"), ("delta", "delta_dot"),
+              ("delta_dot", "delta_ddot"))
     EQUATIONS = [
         ("roll (inverted pendulum)",
          "I_x phi'' = m g h sin(phi) + M_roll + M_dist - h cos(phi) F_lat, "
@@ -105,7 +113,8 @@ class GyroStabilizer(NewtFmuBase):
     def _initial_state(self):
         x = gyro.GyroState(phi=float(self.phi0))
         gyro.check_limits(x, self._p)
-        self._state = (*x, 0.0)  # + last internal step (restored with the state: reproducible)
+        # + last internal step (restored with the state: reproducible) + the state's time
+        self._state = (*x, 0.0, float(self._t))
 
     def _inputs(self) -> gyro.GyroInputs:
         return gyro.GyroInputs(self.y_v, self.z_v, self.M_dist, self.F_lat, bool(self.enable))
@@ -114,9 +123,13 @@ class GyroStabilizer(NewtFmuBase):
         s = self._state
         x, h_last = gyro.advance_interval(gyro.GyroState(*s[:4]), self._inputs(), t, h, self._p,
                                           self._pulse, s[4] or None)
-        self._state = (*x, h_last)
+        self._state = (*x, h_last, t + h)
 
     def _evaluate(self):
         o = gyro.outputs(gyro.GyroState(*self._state[:4]), self._inputs(), self._p)
         (self.phi, self.phi_dot, self.delta, self.delta_dot, self.M_roll, self.T_gimbal,
          self.M_pitch, self.M_yaw, self.dN_f_gyro, self.mode) = o
+        u = self._inputs()  # the right-hand side at the state's time, the gust included
+        u = u._replace(M_dist=u.M_dist + self._pulse.moment(self._state[5]))
+        d = gyro.derivatives(gyro.GyroState(*self._state[:4]), u, self._p)
+        self.phi_ddot, self.delta_ddot = d[1], d[3]

@@ -13,7 +13,8 @@
  *
  * The equations are kept apart from the integrator: fold() evaluates the constants of the held
  * inputs, derivatives() is the right-hand side and outputs() the outputs of a state (what a
- * Model Exchange interface needs: the continuous states are State.x).
+ * Model Exchange interface needs: the continuous states are State.x, their derivatives the
+ * rates and the outputs phi_ddot, delta_ddot; the gust's edges are time events).
  */
 #if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 %g ("1e-05"), not msvcrt's ("1e-005") */
@@ -34,6 +35,7 @@
 typedef struct {
     double x[NX];   /* phi (rad), phi_dot (rad/s), delta (rad), delta_dot (rad/s) */
     double h_last;  /* the next step's first trial internal step; 0 = none yet (None) */
+    double t;       /* s: the time of x (the outputs' time) */
 } State;
 
 const size_t MODEL_STATE_SIZE = sizeof(State);
@@ -340,6 +342,7 @@ void model_initial_state(NewtInstance *inst)
     st->x[0] = inst->r[VR_phi0];
     st->x[1] = st->x[2] = st->x[3] = 0.0;
     st->h_last = 0.0;
+    st->t = inst->time; /* the start time */
 }
 
 /* advance_interval: split at the gust's edges, the gust added to M_dist on each piece */
@@ -377,15 +380,16 @@ int model_advance(NewtInstance *inst, double t, double h)
     for (i = 0; i < NX; i++)
         st->x[i] = y[i];
     st->h_last = h0;
+    st->t = t + h;
     return 0;
 }
 
 /* outputs: the state, the gyro's moments on the body and the motor torque at state x with the
  * current inputs (direct feedthrough of z_v and enable) */
-static void outputs(NewtInstance *inst, const double x[NX])
+static int outputs(NewtInstance *inst, const double x[NX], double t)
 {
     double *r = inst->r;
-    double cd = cos(x[2]), T_m, rate, M_pitch;
+    double cd = cos(x[2]), T_m, rate, M_pitch, dx[NX];
     Model m;
     fold(inst, r[VR_M_dist], &m);
     T_m = gimbal_torque(&m, x, cd);
@@ -401,12 +405,21 @@ static void outputs(NewtInstance *inst, const double x[NX])
     r[VR_M_yaw] = r[VR_H] * sin(x[2]) * rate;
     r[VR_dN_f_gyro] = M_pitch / r[VR_b];
     inst->i[VR_mode] = inst->i[VR_enable] ? 1 : 0;
+    /* the right-hand side at the state's time, the gust included */
+    fold(inst, r[VR_M_dist] + pulse_moment(inst, t), &m);
+    if (derivatives(&m, x, dx)) {
+        newt_error(inst, "math domain error");
+        return -1;
+    }
+    r[VR_phi_ddot] = dx[1];
+    r[VR_delta_ddot] = dx[3];
+    return 0;
 }
 
 int model_evaluate(NewtInstance *inst)
 {
-    outputs(inst, ((const State *)inst->state)->x);
-    return 0;
+    const State *st = (const State *)inst->state;
+    return outputs(inst, st->x, st->t);
 }
 
 void model_free_cache(NewtInstance *inst)
@@ -427,7 +440,7 @@ void model_set_states(NewtInstance *inst, const double *x)
 
 void model_set_time(NewtInstance *inst, double t)
 {
-    (void)inst, (void)t; /* the layer keeps the time (inst->time) */
+    ((State *)inst->state)->t = t;
 }
 
 void model_event_indicators(NewtInstance *inst, double *z)
@@ -438,7 +451,7 @@ void model_event_indicators(NewtInstance *inst, double *z)
 int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)
 {
     const double *r = inst->r;
-    double t = inst->time, edge[2];
+    double t = ((const State *)inst->state)->t, edge[2];
     int k;
     (void)states_changed;
     edge[0] = r[VR_t_pulse];

@@ -16,7 +16,8 @@ co-simulation state machine to tell an allowed call from a forbidden one, and ch
   call the state table forbids is fmi2Error, invalid arguments (value references, step size,
   NULL FMU state, truncated or foreign serializations, a step past a defined stop time) are
   fmi2Error, valid getters and life-cycle calls are fmi2OK, and fmi2Instantiate returns NULL
-  for a NULL or blank instance name, a wrong GUID or fmi2ModelExchange.
+  for a NULL or blank instance name, a wrong GUID or fmi2ModelExchange where the FMU has no
+  such interface.
 
 Only the native set runs now; the PythonFMU set joins by adding it to SETS. The default tier
 draws QUICK_EXAMPLES sequences per FMU, the long tier (``-m long``) EXAMPLES more.
@@ -259,9 +260,16 @@ class Runner:
         self.calls += 1
         if time.perf_counter() - t0 > CALL_LIMIT:
             self._bad("fmi2Instantiate too slow")
-        valid = name == "ok" and cs and guid_ok
+        # fmi2ModelExchange: an instance where the FMU declares that interface (the native
+        # twins but GyroStabilizer; its calls: test_model_exchange_calls.py), freed again here,
+        # so that the sequence goes on without an instance as after a NULL
+        me = not cs and self.md.modelExchange is not None
+        valid = name == "ok" and (cs or me) and guid_ok
         if self.strict and bool(c) != valid and (valid is False or resources_ok):
             self._bad(f"fmi2Instantiate returned {'an instance' if c else 'NULL'}")
+        if c and not cs:
+            self.fmu.fmi2FreeInstance(c)
+            c = None
         self.c = c or None
         self._reset_mirror()
 

@@ -55,7 +55,7 @@ def test_same_interface_and_token_as_the_fmi2_twin(native_fmus, native_fmi3_fmus
     independent variable time after the declared ones."""
     def interface(path, fmi3):
         md = read_model_description(str(path))
-        variables = [v for v in md.modelVariables if v.causality != "independent"]
+        variables = [v for v in md.modelVariables if v.causality not in ("independent", "local")]
         rows = [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial,
                  str(v.start), v.unit, v.min, v.max, v.nominal, v.description)
                 for v in variables]
@@ -69,6 +69,12 @@ def test_same_interface_and_token_as_the_fmi2_twin(native_fmus, native_fmi3_fmus
         md3, *facts3 = interface(p3, True)
         assert md3.guid == md2.guid, name
         assert facts3 == facts2, name
+        # FMI 3.0 names each event indicator by a local variable after time
+        locals3 = [v for v in md3.modelVariables if v.causality == "local"]
+        assert [v.name for v in locals3] == [e.variable.name for e in md3.eventIndicators], name
+        assert len(locals3) == int(md2.numberOfEventIndicators or 0), name
+        assert [v.valueReference for v in locals3] == list(
+            range(len(facts2[0]) + 1, len(facts2[0]) + 1 + len(locals3))), name
         (time,) = [v for v in md3.modelVariables if v.causality == "independent"]
         assert (time.name, time.valueReference, time.unit) == ("time", len(facts2[0]), "s")
         cs = md3.coSimulation

@@ -15,7 +15,7 @@ from test_hosts import VALGRIND, c_host, host_fmus, host_results, parse_outputs,
 
 H_ME, STEPS_ME = 1e-4, 10_000  # to the co-simulation host's end, 1000 steps of 1 ms
 ME_NAMES = ("QuarterCar", "RigidLongitudinal", "HalfVehicleBody", "TorqueProfile",
-            "RoadProfile", "FrontKinematics")
+            "RoadProfile", "FrontKinematics", "GyroStabilizer")
 
 
 def _me_args(spec):

@@ -113,7 +113,7 @@ def test_me_interface_is_declared(native_fmus, native_fmi3_fmus):
     assert [(d.variable.derivative.name, d.variable.name) for d in md3.derivatives] == \
         [tuple(p) for p in QuarterCar.STATES]
     assert [e.variable.name for e in md3.eventIndicators] == ["tyre_gap"]
-    for name in ME_FMUS + ["HalfVehicleBody"]:
+    for name in ME_FMUS + ["HalfVehicleBody", "GyroStabilizer"]:
         assert validate_fmu(str(native_fmus[name])) == [], name
         assert validate_fmu(str(native_fmi3_fmus[name])) == [], name
 
@@ -136,3 +136,20 @@ def test_half_vehicle_me_agrees_with_cs_through_both_flights(native_fmus, native
     for r in (me, cs):  # each tyre leaves the road and lands again
         for n in ("N_f", "N_r"):
             assert r[n].min() == pytest.approx(0.0, abs=1e-6) and r[n][-1] > 0.0
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_gyro_me_agrees_with_cs_through_the_gust(native_fmus, native_fmi3_fmus, fmi):
+    """GyroStabilizer (not in the default scenario): its test gust's edges are time events, a
+    lateral force step at 2 s an input event; the CS step is its own Dormand-Prince."""
+    t = np.round(np.arange(0.0, 3.0 + 1e-9, DT), 9)
+    signal = held_signal(t, {"F_lat": np.where(t > 2.0, 20.0, 0.0)})
+    fmus = native_fmus if fmi == 2 else native_fmi3_fmus
+    gust = {"M_pulse": 30.0, "t_pulse": 0.5, "T_pulse": 0.25}
+    me, cs, outputs = run_pair(fmus["GyroStabilizer"], gust, signal, 3.0, DT)
+    ratios = worst(me, cs, outputs)
+    k = max(ratios, key=ratios.get)
+    print(f"\nGyroStabilizer FMI {fmi}.0 ME vs CS, gust and side force: worst {k} "
+          f"{ratios[k]:.3g} of range")
+    assert ratios[k] <= TOLERANCE, ratios
+    assert np.ptp(cs["phi"]) > 1e-3  # the gust rolls it
