@@ -2,7 +2,7 @@
 instance integrated by forward Euler with the host's inputs, every call fmi2OK, every output
 finite, state and time events handled (the host prints how many), no Python in the process;
 the end values near the co-simulation host's (Euler at 0.1 ms against the exact ZOH at 1 ms);
-under valgrind no leak and no invalid access.
+under valgrind no leak and no invalid access; the win64 DLLs likewise under wine (long tier).
 """
 
 from __future__ import annotations
@@ -11,7 +11,15 @@ import shutil
 
 import pytest
 from fmpy import read_model_description
-from test_hosts import VALGRIND, c_host, host_fmus, host_results, parse_outputs, run_host  # noqa: F401
+from test_hosts import (  # noqa: F401  (fixtures)
+    VALGRIND,
+    c_host,
+    host_fmus,
+    host_results,
+    parse_outputs,
+    run_host,
+    wine_host,
+)
 
 H_ME, STEPS_ME = 1e-4, 10_000  # to the co-simulation host's end, 1000 steps of 1 ms
 ME_NAMES = ("QuarterCar", "RigidLongitudinal", "HalfVehicleBody", "TorqueProfile",
@@ -67,3 +75,22 @@ def test_me_under_valgrind(c_host, host_fmus):  # noqa: F811
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Invalid" not in proc.stderr and "lost" not in proc.stderr, proc.stderr[-3000:]
     assert _events(proc.stdout) >= 2
+
+
+@pytest.mark.long
+def test_me_win64_dlls_under_wine(wine_host, c_host, host_fmus):  # noqa: F811
+    """The same Model Exchange loop in the mingw-w64 host on every win64 DLL under wine: the
+    linux64 results to 1e-12 (relative to max(1, |value|)), the same number of events."""
+    wine, exe, env = wine_host
+    for name in ME_NAMES:
+        spec = host_fmus[name]
+        args = _me_args(spec)
+        linux = run_host(c_host, args, timeout=300)
+        win = run_host(exe, spec.args("win64") + args[len(spec.args()):], timeout=600,
+                       prefix=[wine], env=env)
+        assert win.returncode == 0, f"{name}: exit {win.returncode}\n{win.stderr[-2000:]}"
+        assert _events(win.stdout) == _events(linux.stdout), name
+        got, want = parse_outputs(win.stdout), parse_outputs(linux.stdout)
+        assert set(got) == set(want), name
+        for key, value in want.items():
+            assert abs(got[key] - value) <= 1e-12 * max(1.0, abs(value)), (name, key)
