@@ -125,6 +125,9 @@ NlStatus nl_me_get_event_indicators(NewtInstance *inst, const char *fname, doubl
     char a[32];
     size_t k;
     if (status != NL_OK) return status;
+    if (nz && !inst->layer->built) /* the error state of an instance never initialised */
+        return nl_fail(inst, "%s: the event indicators are not defined before the "
+                       "initialisation", fname);
     status = nl_refresh(inst, fname);
     if (status > NL_WARNING || nz == 0) return status;
     model_event_indicators(inst, z);
