@@ -23,6 +23,10 @@ class RigidLongitudinal(NewtFmuBase):
                    "position from wheel torques, normal loads, load transfer, tyre forces, power")
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 10.0
+    MODEL_EXCHANGE = True
+    STATES = (("x", "v"), ("v", "a"))
+    EVENT_INDICATORS = (("stop_indicator", "m/s", "the speed v: the stop into the braking "
+                         "hold where it reaches 0"),)
     VARIABLES = [
         physics_param("m", _P, min=POSITIVE),
         physics_param("g", _P, min=POSITIVE),
