@@ -11,6 +11,7 @@ import time
 from .application import load_application
 from .errors import ClusterError
 from .table import STATUS_CRASHED
+from .watch import WorkerWatch
 from .worker import close_worker_cache, crash_cause, execute_batch, execute_run
 
 #: Dask settings for the LocalCluster's workers. A run is one long CPU-bound task in the
@@ -90,15 +91,18 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
     the row names the component, FMI call, time and signal (:func:`~.worker.crash_cause`),
     the run is not retried (our LocalCluster: :data:`SCHEDULER_CONFIG`), and the batch's
     other runs, and batches that had only been queued on the dead worker, are submitted
-    again (:func:`_after_failure`). Returns timing info: ``cluster_start_s`` (cluster
-    started or connected, workers warmed up by :func:`warm_up`), ``run_s``, ``workers``,
-    ``batch_size``.
+    again (:func:`_after_failure`). A cluster left without workers is started anew (our
+    LocalCluster) or ends the study (:class:`~.watch.WorkerWatch`). Returns timing info:
+    ``cluster_start_s`` (cluster started or connected, workers warmed up by :func:`warm_up`),
+    ``run_s``, ``workers``, ``batch_size``, ``worker_restarts``.
 
     Raises
     ------
     ClusterError
         The scheduler cannot be reached within ``connect_timeout`` s, its address is malformed,
-        it has no workers, or the LocalCluster cannot start. No run has started then.
+        it has no workers, or the LocalCluster cannot start (no run has started then); or the
+        cluster lost every worker for good during the study (the finished runs' rows are
+        passed on, the others are not run).
     """
     if batch_size is not None and not (isinstance(batch_size, int) and batch_size >= 1):
         raise ValueError(f"batch size must be a whole number >= 1, not {batch_size!r}")
@@ -161,7 +165,7 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
             info["batch_size"] = size
             pending = iter(_chunks(tasks, size))
             limit = max_workers if (remote and max_workers) else len(tasks)
-            by_future, tries = {}, {}
+            by_future, tries, live = {}, {}, {}
 
             def submit(batch):
                 ident = batch[0]["key"] + (f"+{len(batch) - 1}" if len(batch) > 1 else "")
@@ -169,23 +173,37 @@ def run_tasks(tasks: list[dict], on_result, scheduler: str | None = None,
                 key = f"runs-{ident}" + (f"-{n}" if n > 1 else "")
                 fut = client.submit(execute_batch, batch, data, pure=False, key=key)
                 by_future[fut.key] = (batch, ident)
+                live[fut.key] = fut
                 return fut
 
-            ac = as_completed([submit(b) for b in itertools.islice(pending, limit)])
-            for fut in ac:
-                batch, ident = by_future.pop(fut.key)
-                try:
-                    rows = fut.result()
-                except Exception as exc:  # noqa: BLE001 - KilledWorker and friends
-                    rows, again = _after_failure(batch, exc, tries[ident])
-                    for b in again:
-                        ac.add(submit(b))
-                for row in rows:
-                    on_result(row)
-                    bar and bar.update(1)
-                nxt = next(pending, None)
-                if nxt is not None:
-                    ac.add(submit(nxt))
+            done = 0
+            watch = WorkerWatch(client, lambda: list(live.values()), cluster=own_cluster,
+                                n_workers=info["workers"])
+            with watch:
+                ac = as_completed([submit(b) for b in itertools.islice(pending, limit)])
+                for fut in ac:
+                    batch, ident = by_future.pop(fut.key)
+                    live.pop(fut.key, None)
+                    try:
+                        rows = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - KilledWorker and friends
+                        if watch.lost:   # cancelled: only the runs a worker died in have rows
+                            rows, again = _crashed_rows(batch, exc)[0], []
+                        else:
+                            rows, again = _after_failure(batch, exc, tries[ident])
+                        for b in again:
+                            ac.add(submit(b))
+                    for row in rows:
+                        on_result(row)
+                        bar and bar.update(1)
+                    done += len(rows)
+                    nxt = None if watch.lost else next(pending, None)
+                    if nxt is not None:
+                        ac.add(submit(nxt))
+            info["worker_restarts"] = watch.restarted
+            if watch.lost:
+                raise ClusterError(f"{watch.lost}; {len(tasks) - done} of {len(tasks)} runs "
+                                   "were not run: the same command resumes them")
             info["run_s"] = time.perf_counter() - t
         finally:
             try:   # the workers' extracted folders; best effort (a worker may be gone)
@@ -238,11 +256,8 @@ def _after_failure(batch, exc, tries):
     (our LocalCluster, KilledWorker) is submitted again up to :data:`REQUEUE` times; a batch of
     several runs otherwise is split into single runs, so that the one at fault is found; a
     single run gets a ``crashed`` row with Dask's error."""
-    causes = {t["key"]: crash_cause(t.get("breadcrumbs")) for t in batch}
-    hit = [t for t in batch if causes[t["key"]]]
-    if hit:
-        rows = [crashed_row(t, f"{causes[t['key']]} [{type(exc).__name__}]") for t in hit]
-        rest = [t for t in batch if not causes[t["key"]]]
+    rows, rest = _crashed_rows(batch, exc)
+    if rows:
         return rows, ([rest] if rest else [])
     if (batch[0].get("breadcrumbs") and type(exc).__name__ == "KilledWorker"
             and tries <= REQUEUE):
@@ -250,6 +265,15 @@ def _after_failure(batch, exc, tries):
     if len(batch) > 1:
         return [], [[t] for t in batch]
     return [crashed_row(batch[0], f"{type(exc).__name__}: {exc}")], []
+
+
+def _crashed_rows(batch, exc):
+    """``(rows, rest)``: a ``crashed`` row for each run of ``batch`` whose crash record names
+    the cause of its worker's death, and the runs without one."""
+    causes = {t["key"]: crash_cause(t.get("breadcrumbs")) for t in batch}
+    rows = [crashed_row(t, f"{causes[t['key']]} [{type(exc).__name__}]") for t in batch
+            if causes[t["key"]]]
+    return rows, [t for t in batch if not causes[t["key"]]]
 
 
 def _bar(total, progress):
