@@ -228,8 +228,14 @@ class SharedExtractionCache:
     def _prune(self):
         """Delete the least recently used folders beyond :attr:`MAX_FOLDERS` (those not
         leased), so that the cache of many rebuilt FMUs does not grow without bound."""
-        locks = sorted(self.root.glob("*.lock"), key=lambda p: p.stat().st_mtime_ns)
-        for path in locks[:max(0, len(locks) - self.MAX_FOLDERS)]:
+        aged = []
+        for path in self.root.glob("*.lock"):
+            try:                              # another process may prune it meanwhile
+                aged.append((path.stat().st_mtime_ns, path))
+            except OSError:
+                continue
+        aged.sort()
+        for _, path in aged[:max(0, len(aged) - self.MAX_FOLDERS)]:
             try:
                 with open(path, "a+b") as lock:
                     fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)

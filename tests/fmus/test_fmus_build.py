@@ -37,11 +37,17 @@ EXPECTED_DEPENDENCIES = {
     # gyro slot stand-in (ssp/gyro_slot.md): precession and yaw reaction see the pitch rate
     # z_v / b; the motor torque and what follows from it see the controller switch
     "GyroStabilizer": {"M_roll": {"z_v"}, "M_yaw": {"z_v"}, "T_gimbal": {"enable"},
-                       "M_pitch": {"enable"}, "dN_f_gyro": {"enable"}, "mode": {"enable"}},
+                       "M_pitch": {"enable"}, "dN_f_gyro": {"enable"}, "mode": {"enable"},
+                       # the Model Exchange derivatives: the torques and the pitch rate
+                       **{n: {"y_v", "z_v", "M_dist", "F_lat", "enable"}
+                          for n in ("phi_ddot", "delta_ddot")}},
     # half vehicle: tyre loads see the road under their wheel, the swing arm F_r
     "HalfVehicleBody": {**{n: {"y_gf"} for n in ("F_tf", "N_f", "dN_f", "contact_f")},
                         **{n: {"y_gr"} for n in ("F_tr", "N_r", "dN_r", "contact_r")},
-                        "dN_link_r": {"F_r"}},
+                        "dN_link_r": {"F_r"},
+                        # the Model Exchange derivatives: every force and both roads
+                        **{n: {"y_gf", "y_gr", "a", "F_D", "F_r", "F_link_f"}
+                           for n in ("a_s", "alpha", "a_uf", "a_ur")}},
 }
 
 # The interface of docs/architecture.md (causality per name).
@@ -68,13 +74,15 @@ ARCHITECTURE = {
         parameter="m g h_g b x_g k_x m_s r_s Omega_s I_g omega_srv omega_n zeta a_c phi_max "
                   "delta_max phi0 M_pulse t_pulse T_pulse",
         input="v a y_v z_v M_dist F_lat enable",
-        output="phi phi_dot delta delta_dot M_roll T_gimbal M_pitch M_yaw dN_f_gyro mode",
+        output="phi phi_dot delta delta_dot M_roll T_gimbal M_pitch M_yaw dN_f_gyro mode "
+               "phi_ddot delta_ddot",
         calculatedParameter="I_x H K_p K_d K_c"),
     "HalfVehicleBody": dict(
         parameter="m g x_g h_g b h_p m_uf m_ur I_y k_wf c_wf k_tf k_wr c_wr k_tr yA z_wr x_Pr "
                   "z_Pr BR_rear tyre_lift_off", input="y_gf y_gr a F_D F_r F_link_f",
         output="y_s theta y_uf y_ur z_s omega z_uf z_ur y_vf y_vr wheel_travel_f wheel_travel_r "
-               "F_wf F_cf F_wr F_cr F_tf F_tr N_f N_r dN_f dN_r dN_link_r contact_f contact_r",
+               "F_wf F_cf F_wr F_cr F_tf F_tr N_f N_r dN_f dN_r dN_link_r contact_f contact_r "
+               "a_s alpha a_uf a_ur",
         calculatedParameter="m_s l_f h_s N_f0 N_r0 tan_xi_R ALR f_heave f_pitch zeta_heave "
                             "zeta_pitch"),
 }
