@@ -13,58 +13,24 @@ restricts the set (while developing one model; the default is all).
 Both sets share one build folder, so the build script run on it finds everything up to date.
 
 Under pytest-xdist (``-n``, as the README's test command runs) each worker is its own session:
-``shared_build`` lets the first worker that needs a build make it, in one folder the workers of
-the run share, while the others wait on a file lock and reuse it, so every set is built once per
-run, not once per worker.
+``shared_build`` (tests/doubles/shared_build.py) lets the first worker that needs a build make
+it, in one folder the workers of the run share, while the others wait on a file lock and reuse
+it, so every set is built once per run, not once per worker.
 """
 
 from __future__ import annotations
 
-import fcntl
 import os
-import pickle
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
 
+from shared_build import shared_build
+
 ROOT = Path(__file__).resolve().parent.parent
 # the application's source checkout (newt_cosim.paths) is this one, whatever the working directory
 os.environ.setdefault("NEWT_ROOT", str(ROOT))
-
-
-def _run_root(tmp_path_factory) -> Path:
-    """The temp folder every worker of this run sees: pytest's base temp, or under pytest-xdist
-    its parent (each worker's base temp is ``<run>/popen-gwN``)."""
-    base = tmp_path_factory.getbasetemp()
-    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
-
-
-@contextmanager
-def _locked(path: Path):
-    with open(path, "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def shared_build(tmp_path_factory, name: str, build):
-    """``build(folder)`` run once per test run in ``<run>/<name>``, its (picklable) result
-    returned to every session that asks, also from other xdist workers. A build that raised
-    leaves no result, so the next one to ask builds again and gets the error itself."""
-    root = _run_root(tmp_path_factory)
-    folder = root / name
-    result = folder / ".shared-build.pickle"
-    with _locked(root / f"{name}.lock"):
-        if result.exists():
-            return pickle.loads(result.read_bytes())
-        folder.mkdir(parents=True, exist_ok=True)
-        value = build(folder)
-        result.write_bytes(pickle.dumps(value))
-        return value
 
 
 @pytest.fixture(scope="session")

@@ -29,15 +29,25 @@ def test_grid_and_steps():
     assert bench._steps_ok(30.0, 2.5e-3) and not bench._steps_ok(30.0, 7e-3)
 
 
-def test_quick_benchmark_runs_every_runner(bench_ssp, tmp_path, capsys):
+#: the default tier's runners: one of ours fixed and error-controlled, the floor, the reference
+#: (what tables 1-3 need); the long tier runs every runner
+SOME_RUNNERS = ("ours-jacobi-0", "ours-adaptive-jacobi-1", "floor", "reference")
+
+
+@pytest.mark.parametrize("runners", [
+    pytest.param(SOME_RUNNERS, id="some"),
+    pytest.param(None, id="every", marks=pytest.mark.long)])
+def test_quick_benchmark_runs_every_runner(bench_ssp, tmp_path, capsys, runners):
     out = tmp_path / "bench.json"
-    code = bench.main([str(bench_ssp), "--quick", "--stop-time", "0.01", "--candidates", "1,5",
-                       "--json", str(out), "--quiet", "--keep", str(tmp_path / "work")])
+    args = [str(bench_ssp), "--quick", "--stop-time", "0.01", "--candidates", "1,5",
+            "--json", str(out), "--quiet", "--keep", str(tmp_path / "work")]
+    code = bench.main(args + (["--runners", ",".join(runners)] if runners else []))
     text = capsys.readouterr().out
     assert code == 0, text
     res = json.loads(out.read_text())
+    chosen = set(runners or bench_runners.RUNNERS)
     rows = {r["runner"]: r for r in res["table1"]}
-    fixed = set(bench_runners.RUNNERS) - set(bench_adaptive.ADAPTIVE)
+    fixed = chosen - set(bench_adaptive.ADAPTIVE)
     assert set(rows) == fixed
     for name, r in rows.items():
         assert r["failed"] is None, (name, r["failed"])
@@ -50,15 +60,15 @@ def test_quick_benchmark_runs_every_runner(bench_ssp, tmp_path, capsys):
     assert set(t2) == fixed - {"reference"}
     # table 3: the adaptive runners, each at a tolerance that met the limit (standstill: exact)
     t3 = {r["runner"]: r for r in res["table3"]["rows"]}
-    assert set(t3) == set(bench_adaptive.ADAPTIVE)
+    assert set(t3) == chosen & set(bench_adaptive.ADAPTIVE)
     for name, r in t3.items():
         assert r["tolerance"] is not None and r["error_y_v"] < 1e-9, name
         assert r["accepted"] >= 1 and r["vs_fixed"]["steps_ratio"] > 0, name
         assert r["label"] in text
     assert "error-controlled macro step" in text
-    # FMPy as is: our String parameters are refused by name
-    assert "String" in res["notes"]["fmpy_as_is"]["full parameter set"]
-    assert set(res["targets"]) >= set(bench.OURS)
+    if "fmpy" in chosen:   # FMPy as is: our String parameters are refused by name
+        assert "String" in res["notes"]["fmpy_as_is"]["full parameter set"]
+    assert set(res["targets"]) >= set(bench.OURS) & chosen
 
 
 @pytest.mark.long  # two Dask LocalClusters and the machine-ceiling measurement

@@ -161,16 +161,21 @@ class Agreement:
 
 def default_inputs(python_fmus, tmp_path_factory) -> dict:
     """Every signal of the default scenario (NewtFrontSuspension SSP from the PythonFMU set,
-    30 s at 1 ms, the orchestrator's defaults), ``{"Component.variable": array}``; once."""
+    30 s at 1 ms, the orchestrator's defaults), ``{"Component.variable": array}``; once per
+    test run (:func:`shared_build.shared_build`)."""
     if "run" not in _DEFAULT:
-        from newt_cosim.ssp import pack as ssp_pack
-        from orchestrator import simulate
+        from shared_build import shared_build
 
-        ssp = ssp_pack.pack_ssp(python_fmus, tmp_path_factory.mktemp("b2b_ssp")
-                                / "NewtFrontSuspension.ssp")
-        res = simulate(ssp, step=1e-3, progress=False)
-        _DEFAULT["run"] = {"time": np.asarray(res.time),
-                           **{n: np.asarray(v) for n, v in res.values.items()}}
+        def run(folder):
+            from newt_cosim.ssp import pack as ssp_pack
+            from orchestrator import simulate
+
+            ssp = ssp_pack.pack_ssp(python_fmus, folder / "NewtFrontSuspension.ssp")
+            res = simulate(ssp, step=1e-3, progress=False)
+            return {"time": np.asarray(res.time),
+                    **{n: np.asarray(v) for n, v in res.values.items()}}
+
+        _DEFAULT["run"] = shared_build(tmp_path_factory, "b2b_default_inputs", run)
     return _DEFAULT["run"]
 
 

@@ -3,11 +3,12 @@ per session) and their SSP."""
 import pytest
 
 from mass_lib import build_mass_fmus, mass_ssp
+from shared_build import shared_build
 
 
 @pytest.fixture(scope="session")
 def mass_fmus(tmp_path_factory):
-    return build_mass_fmus(tmp_path_factory.mktemp("mass_fmus"))
+    return shared_build(tmp_path_factory, "mass_fmus", build_mass_fmus)
 
 
 @pytest.fixture(scope="session")

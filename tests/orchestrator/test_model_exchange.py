@@ -27,11 +27,12 @@ from orchestrator import simulate
 from orchestrator.errors import FMUError, ParameterError, SSPError
 from orchestrator.model_exchange import ModelExchangeInstance
 from orchestrator.system import read_fmu
+from shared_build import shared_build
 
 
 @pytest.fixture(scope="session")
 def me_fmus(tmp_path_factory):
-    return build_all(tmp_path_factory.mktemp("me_fmus"))
+    return shared_build(tmp_path_factory, "me_fmus", build_all)
 
 
 def one(tmp_path, fmu, name="M", bind=""):
@@ -202,7 +203,7 @@ def test_state_restored_redoes_a_step_bit_for_bit(me_fmus, fmi):
 
 @pytest.fixture(scope="session")
 def mass_fmu(tmp_path_factory):
-    return build_mass_fmus(tmp_path_factory.mktemp("me_mass"))["orchtest_mass"]
+    return shared_build(tmp_path_factory, "mass_fmus", build_mass_fmus)["orchtest_mass"]
 
 
 def mixed_ssp(folder, mass_fmu, me_fmu):

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import pytest
 
+from shared_build import shared_build
+
 from .build import C_FMU_DIR, build_c_fmu
 
 # folder name -> what it is
@@ -25,8 +27,8 @@ DOUBLES = {
 @pytest.fixture(scope="session")
 def c_fmus(tmp_path_factory) -> dict:
     """Build every double into a session temp folder; return {folder name: .fmu path}."""
-    out = tmp_path_factory.mktemp("c_fmus")
-    return {name: build_c_fmu(C_FMU_DIR / name, out) for name in DOUBLES}
+    return shared_build(tmp_path_factory, "c_fmus", lambda out: {
+        name: build_c_fmu(C_FMU_DIR / name, out) for name in DOUBLES})
 
 
 @pytest.fixture(scope="session")
@@ -58,8 +60,8 @@ CS_DOUBLES = {
 @pytest.fixture(scope="session")
 def cs_fmus(tmp_path_factory) -> dict:
     """Build the FMI 3.0 CS doubles and fmi2_terminate; return {folder name: .fmu path}."""
-    out = tmp_path_factory.mktemp("cs_fmus")
-    return {name: build_c_fmu(C_FMU_DIR / name, out) for name in CS_DOUBLES}
+    return shared_build(tmp_path_factory, "cs_fmus", lambda out: {
+        name: build_c_fmu(C_FMU_DIR / name, out) for name in CS_DOUBLES})
 
 
 @pytest.fixture(scope="session")
@@ -67,5 +69,5 @@ def me_gyro(tmp_path_factory) -> dict:
     """The GyroStabilizer double's model as Model Exchange FMUs (me/gyro.c, the equations of
     gyro_double/gyro_model.inc): ``{"2.0": .fmu path, "3.0": .fmu path}``."""
     from .me.build import FMIS, build_me_fmu
-    out = tmp_path_factory.mktemp("me_gyro")
-    return {fmi: build_me_fmu("MEGyroStabilizer", fmi, out) for fmi in FMIS}
+    return shared_build(tmp_path_factory, "me_gyro", lambda out: {
+        fmi: build_me_fmu("MEGyroStabilizer", fmi, out) for fmi in FMIS})

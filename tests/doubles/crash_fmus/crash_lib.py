@@ -21,13 +21,17 @@ CONNECTORS = [connector("u", "input", unit="m"), connector("y", "output", unit="
 @pytest.fixture(scope="session")
 def crash_fmu(tmp_path_factory):
     from c_fmus.build import build_c_fmu
-    return build_c_fmu(HERE / "isocrash", tmp_path_factory.mktemp("crash_fmus"))
+    from shared_build import shared_build
+    return shared_build(tmp_path_factory, "crash_fmus",
+                        lambda out: build_c_fmu(HERE / "isocrash", out))
 
 
 @pytest.fixture(scope="session")
 def crash_fmu3(tmp_path_factory):
     from c_fmus.build import build_c_fmu
-    return build_c_fmu(HERE / "isocrash3", tmp_path_factory.mktemp("crash_fmus3"))
+    from shared_build import shared_build
+    return shared_build(tmp_path_factory, "crash_fmus3",
+                        lambda out: build_c_fmu(HERE / "isocrash3", out))
 
 
 def crash_system(folder, crash_fmu, osc_fmu, fault="none", where="doStep", fail_time=0.5,

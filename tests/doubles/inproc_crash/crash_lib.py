@@ -20,7 +20,9 @@ CONNECTORS = [connector("u", "input", unit="m"), connector("y", "output", unit="
 @pytest.fixture(scope="session")
 def crash_fmu(tmp_path_factory):
     from c_fmus.build import build_c_fmu
-    return build_c_fmu(HERE / "crash_fmu", tmp_path_factory.mktemp("inproc_crash"))
+    from shared_build import shared_build
+    return shared_build(tmp_path_factory, "inproc_crash",
+                        lambda out: build_c_fmu(HERE / "crash_fmu", out))
 
 
 def crash_system(folder, fmu, mode="none", where="fmi2DoStep", fail_time=2.0, delay=0.0):

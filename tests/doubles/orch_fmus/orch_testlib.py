@@ -28,7 +28,8 @@ def build_fmus(dest):
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    return build_fmus(tmp_path_factory.mktemp("orch_fmus"))
+    from shared_build import shared_build
+    return shared_build(tmp_path_factory, "orch_fmus", build_fmus)
 
 
 def connector(name, kind, typ="Real", unit=None):

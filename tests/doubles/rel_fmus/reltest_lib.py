@@ -29,7 +29,9 @@ MODES = {"none": 0, "discard": 1, "error": 2, "fatal": 3, "nan": 4, "inf": 5, "i
 @pytest.fixture(scope="session")
 def rel_fault_fmu(tmp_path_factory):
     from c_fmus.build import build_c_fmu
-    return build_c_fmu(HERE / "reltest_fault", tmp_path_factory.mktemp("rel_fmus"))
+    from shared_build import shared_build
+    return shared_build(tmp_path_factory, "rel_fmus",
+                        lambda out: build_c_fmu(HERE / "reltest_fault", out))
 
 
 @pytest.fixture(scope="session")
