@@ -90,5 +90,8 @@ class WorkerWatch:
             while self.cluster.workers and time.monotonic() < deadline:
                 time.sleep(0.2)
             self.cluster.scale(self.n_workers)
+            # new worker processes take a while on a loaded machine: the grace starts anew
+            # only once one has joined (or after a minute)
+            self.client.wait_for_workers(1, timeout=60)
         except Exception:  # noqa: BLE001 - counted as a restart; the next grace decides
             log.warning("starting the workers anew failed", exc_info=True)

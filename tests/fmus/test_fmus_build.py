@@ -266,7 +266,9 @@ def test_newt_cosim_build_subcommand(tmp_path, capsys):
 
     parser = argparse.ArgumentParser()
     build.add_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["build", "--out", str(tmp_path), "--only", "RoadProfile"])
+    # the PythonFMU set only: the native twins' build is test_build_script_... and tests/native
+    args = parser.parse_args(["build", "--out", str(tmp_path), "--only", "RoadProfile",
+                              "--no-native"])
     assert args.func(args) == 0
     assert (tmp_path / "fmus" / "RoadProfile.fmu").is_file()
     assert "RoadProfile" in capsys.readouterr().out

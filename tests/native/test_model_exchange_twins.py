@@ -83,18 +83,22 @@ def test_me_agrees_with_cs(native_fmus, python_fmus, tmp_path_factory, name, t0,
 
 @pytest.mark.parametrize("name,t0,t1,what", [WINDOWS[0], WINDOWS[2]],
                          ids=["QuarterCar-pothole", "RigidLongitudinal-stop"])
-def test_fmi3_me_agrees_with_cs(native_fmi3_fmus, python_fmus, tmp_path_factory, name, t0, t1,
-                                what):
-    _compare(native_fmi3_fmus, python_fmus, tmp_path_factory, name, t0, t1, what, fmi=3)
+def test_fmi3_me_agrees_with_cs_and_equals_fmi2_me(native_fmus, native_fmi3_fmus, python_fmus,
+                                                    tmp_path_factory, name, t0, t1, what):
+    """FMI 3.0's ME agrees with its CS, and equals FMI 2.0's ME bit for bit (one model, one
+    layer): so the whole scenario below needs FMI 2.0 only."""
+    me3, _ = _compare(native_fmi3_fmus, python_fmus, tmp_path_factory, name, t0, t1, what, fmi=3)
+    me2, _ = _compare(native_fmus, python_fmus, tmp_path_factory, name, t0, t1, what, fmi=2)
+    assert me3.dtype.names == me2.dtype.names
+    for n in me2.dtype.names:
+        assert np.array_equal(me3[n], me2[n]), n
 
 
 @pytest.mark.long
-@pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("name", ME_FMUS)
-def test_me_agrees_with_cs_whole_scenario(native_fmus, native_fmi3_fmus, python_fmus,
-                                          tmp_path_factory, name, fmi):
-    _compare(native_fmus if fmi == 2 else native_fmi3_fmus, python_fmus, tmp_path_factory, name,
-             None, None, "the default scenario", fmi)
+def test_me_agrees_with_cs_whole_scenario(native_fmus, python_fmus, tmp_path_factory, name):
+    _compare(native_fmus, python_fmus, tmp_path_factory, name, None, None,
+             "the default scenario", 2)
 
 
 def test_me_interface_is_declared(native_fmus, native_fmi3_fmus):

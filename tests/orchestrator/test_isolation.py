@@ -53,12 +53,23 @@ FMI3_CALLS = {"fmi2DoStep": "fmi3DoStep", "fmi2GetReal": "fmi3GetFloat64",
               "fmi2ExitInitializationMode": "fmi3ExitInitializationMode"}
 
 
-@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
-def crash(request):
+def _crash(request, version):
     """``(crash double of that FMI version, its name of an FMI 2.0 call)``."""
-    if request.param == 2:
+    if version == 2:
         return request.getfixturevalue("crash_fmu"), lambda name: name
     return request.getfixturevalue("crash_fmu3"), lambda name: FMI3_CALLS.get(name, name)
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def crash(request):
+    return _crash(request, request.param)
+
+
+#: every fault in every call for FMI 2.0; for FMI 3.0 (the same proxy and host, its own op
+#: table) every fault in fmi3DoStep in the default tier, in the other calls in the long tier
+CRASH_CASES = [pytest.param(v, fault, where, id=f"fmi{v}-{fault}-{where}",
+                            marks=pytest.mark.long if v == 3 and where != "doStep" else ())
+               for v in (2, 3) for fault in CAUSES for where in WHERE]
 
 
 @pytest.fixture(scope="module")
@@ -77,11 +88,10 @@ def _rows(out):
         return [r for r in csv.reader(f)][1:]
 
 
-@pytest.mark.parametrize("where", list(WHERE))
-@pytest.mark.parametrize("fault", list(CAUSES))
-def test_crash_of_an_isolated_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, crash,
-                                                                     fault, where):
-    crash_fmu, named = crash
+@pytest.mark.parametrize("version,fault,where", CRASH_CASES)
+def test_crash_of_an_isolated_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, request,
+                                                                     version, fault, where):
+    crash_fmu, named = _crash(request, version)
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault=fault, where=where)
     extra = ["--isolate", "F"] + (["--call-timeout", str(TIMEOUT)] if fault == "hang" else [])
     p = _run_cli(ssp, tmp_path / "out", *extra)
@@ -183,15 +193,14 @@ def test_bad_isolation_requests_are_refused_by_name(tmp_path, osc, crash_fmu):
 
 @pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
 def native_ssp(request, tmp_path_factory):
-    """The front suspension over the native twins of one FMI version."""
-    import build_native
+    """The front suspension over the session's native twins of one FMI version."""
     from newt_cosim.ssp import pack as ssp_pack
     out = tmp_path_factory.mktemp("iso_native")
     if request.param == 2:
-        natives = build_native.build_all(out / "fmus", skip_win64=True)
-        return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-native.ssp")
-    natives = build_native.build_all_fmi3(out / "fmus", skip_win64=True)
-    return ssp_pack.pack_ssp(natives, out / "NewtFrontSuspension-fmi3.ssp")
+        return ssp_pack.pack_ssp(request.getfixturevalue("native_fmus"),
+                                 out / "NewtFrontSuspension-native.ssp")
+    return ssp_pack.pack_ssp(request.getfixturevalue("native_fmi3_fmus"),
+                             out / "NewtFrontSuspension-fmi3.ssp")
 
 
 @pytest.mark.parametrize("kw", [{"step": 1e-3}, {"step": 1e-3, "tolerance": 1e-3}],
