@@ -72,22 +72,33 @@ def _agreement(ours, theirs: dict, what: str, rel=1e-9) -> dict:
 
 # --------------------------------------------------------------------------- (c) FMPy + exit
 
-@pytest.mark.parametrize("runs", [QUICK_EXIT_RUNS,
-                                  pytest.param(EXIT_RUNS, marks=pytest.mark.long)])
-def test_fmpy_simulate_fmu_on_all_native_fmus_then_a_normal_exit(native_fmus, runs):
-    """``runs`` processes (two at a time), each simulating every native FMU in turn for
-    1 s at 1 ms and ending with a normal interpreter exit: exit 0 every time, nothing on
-    stderr about the heap."""
-    paths = [str(p) for p in native_fmus.values()]
+# (FMI version, interface, processes): every shape in the default tier; many processes of the
+# FMI 2.0 ones in the long tier (FMI 3.0 shares the model, the instance and the ME layer)
+EXIT_CASES = [pytest.param(v, i, QUICK_EXIT_RUNS, id=f"fmi{v}-{i}-{QUICK_EXIT_RUNS}")
+              for v in (2, 3) for i in ("CoSimulation", "ModelExchange")] + \
+             [pytest.param(2, i, EXIT_RUNS, id=f"fmi2-{i}-{EXIT_RUNS}", marks=pytest.mark.long)
+              for i in ("CoSimulation", "ModelExchange")]
+
+
+@pytest.mark.parametrize("version,interface,runs", EXIT_CASES)
+def test_fmpy_simulate_fmu_on_all_native_fmus_then_a_normal_exit(request, version, interface,
+                                                                  runs):
+    """``runs`` processes (two at a time), each simulating every native FMU of the FMI
+    ``version`` set in turn through ``interface`` for 1 s at 1 ms and ending with a normal
+    interpreter exit: exit 0 every time, nothing on stderr about the heap."""
+    fmus = request.getfixturevalue("native_fmus" if version == 2 else "native_fmi3_fmus")
+    paths = [str(p) for p in fmus.values()]
 
     def one(_):
-        proc = run_script(HERE / "fmpy_exit_run.py", *paths, timeout=300)
+        proc = run_script(HERE / "fmpy_exit_run.py", "--fmi-type", interface, *paths,
+                          timeout=300)
         return proc.returncode, proc.stdout.strip(), proc.stderr[-500:]
 
     with ThreadPoolExecutor(2) as pool:
         results = list(pool.map(one, range(runs)))
     bad = [r for r in results if r[0] != 0 or r[1] != f"simulated {len(paths)}"]
-    print(f"fmpy.simulate_fmu on {len(paths)} native FMUs + normal exit: "
+    print(f"fmpy.simulate_fmu ({interface}) on {len(paths)} FMI {version}.0 native FMUs + "
+          f"normal exit: "
           f"{len(bad)} of {runs} processes failed")
     assert not bad, bad[:3]
     assert not any("corrupted" in r[2] or "free()" in r[2] for r in results)
