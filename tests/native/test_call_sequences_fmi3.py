@@ -69,10 +69,15 @@ def _as_fmi2(md):
     back = {v: k for k, v in FMI3.items()}
     keys = ("name", "valueReference", "causality", "variability", "initial", "start", "min",
             "max", "nominal", "unit", "description")
+    # the event indicators' locals, after the independent variable, belong to the Model
+    # Exchange interface (readable once initialised; test_model_exchange_calls.py)
+    time_vr = next((v.valueReference for v in md.modelVariables if v.causality == "independent"),
+                   None)
     variables = [SimpleNamespace(type=back[v.type], **{k: getattr(v, k, None) for k in keys})
-                 for v in md.modelVariables]
+                 for v in md.modelVariables
+                 if time_vr is None or v.valueReference <= time_vr]
     return SimpleNamespace(guid=md.guid, logCategories=md.logCategories,
-                           coSimulation=md.coSimulation,
+                           coSimulation=md.coSimulation, modelExchange=md.modelExchange,
                            modelVariables=[v for v in variables if v.causality != "independent"],
                            all=variables)
 
@@ -112,9 +117,15 @@ class Runner3(Runner):
         self.calls += 1
         if time.perf_counter() - t0 > CALL_LIMIT:
             self._bad("fmi3Instantiate too slow")
-        valid = name == "ok" and cs and guid_ok
+        # Model Exchange: an instance where the FMU declares that interface, freed again here
+        # (as the FMI 2.0 runner does; its calls: test_model_exchange_calls.py)
+        me = not cs and self.md.modelExchange is not None
+        valid = name == "ok" and (cs or me) and guid_ok
         if self.strict and bool(c) != valid and (valid is False or resources_ok):
             self._bad(f"fmi3Instantiate returned {'an instance' if c else 'NULL'}")
+        if c and not cs:
+            self.fmu.fmi3FreeInstance(c)
+            c = None
         self.c = c or None
         self._reset_mirror()
 

@@ -126,9 +126,7 @@ def test_random_parameters_inputs_and_steps(dirs, tier):
             ratios = compare(AGREE_RANDOM, run)
             assert max(ratios.values()) <= TOLERANCE, (ratios, params)
 
-    check()
-    if not tier[1]:   # 100 fresh draws, one in 8 invalid: the default tier's fixed set has none
-        assert 0 < SEEN["errors"] - SEEN["refused steps"], "no invalid parameter drawn"
+    check()   # the refusals of invalid parameters: test_invalid_parameters_same_message
 
 
 def test_random_agreement_table():
