@@ -269,6 +269,8 @@ def test_me_gyro_on_the_double_s_grid_gives_the_cs_double(double_variant, me_var
           f"({worst[1]})")
 
 
+@pytest.mark.long  # the default tier: every shape in the slot (test_check_slot.py), the FMI 3.0
+# CS and the ME gyros against the CS double (above)
 def test_gyro_in_each_shape_agrees_within_the_cosimulation_error(double_variant,
                                                                   double3_variant, me_variants):
     """NewtWithGyro with the gyro as FMI 2.0 CS, FMI 3.0 CS, FMI 2.0 ME, FMI 3.0 ME at the

@@ -72,7 +72,8 @@ def _switches(run, which: str) -> int:
     return int(np.sum(c[1:] != c[:-1]))
 
 
-@pytest.mark.parametrize("lift_off", [True, False], ids=["unilateral", "linear"])
+@pytest.mark.parametrize("lift_off", [True, pytest.param(False, marks=pytest.mark.long)],
+                         ids=["unilateral", "linear"])   # linear: also in the random cases
 def test_default_scenario(dirs, python_fmus, tmp_path_factory, lift_off):
     sig = half_vehicle_inputs(python_fmus, tmp_path_factory)
     t = sig["time"]

@@ -47,14 +47,18 @@ def _same(a, b, names):
     return all(a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])) for k in names)
 
 
-def test_kept_instances_give_the_kpis_of_one_run_per_process(ssp, tmp_path):
+@pytest.mark.parametrize("k_w", [
+    pytest.param([22000.0, -1000.0, 30000.0], id="3"),
+    pytest.param([22000.0, -1000.0, 30000.0, 22000.5, 26000.0], id="5",
+                 marks=pytest.mark.long)])
+def test_kept_instances_give_the_kpis_of_one_run_per_process(ssp, tmp_path, k_w):
     # the second run fails in its FMU (a negative spring rate) after the first run's
     # instances were reset and taken; the runs after it must not see anything of it
-    st = _newt_study(ssp, [22000.0, -1000.0, 30000.0, 22000.5, 26000.0])
+    st = _newt_study(ssp, k_w)
     ref = _one_run_per_process(study.plan_runs(st))
-    assert [r["status"] for r in ref] == ["ok", "failed", "ok", "ok", "ok"]
+    assert [r["status"] for r in ref] == ["ok", "failed"] + ["ok"] * (len(k_w) - 2)
     assert "k_w" in ref[1]["error"]
-    assert len({r["dive_braking"] for r in ref if r["status"] == "ok"}) == 4
+    assert len({r["dive_braking"] for r in ref if r["status"] == "ok"}) == len(k_w) - 1
     serial = study.run_study(st, tmp_path / "serial", serial=True, progress=False, plots=False)
     assert len({r["worker"] for r in serial.rows}) == 1           # all in this process
     from dask.distributed import Client
@@ -62,7 +66,7 @@ def test_kept_instances_give_the_kpis_of_one_run_per_process(ssp, tmp_path):
     cluster = study.dispatch.local_cluster(1)
     try:
         with Client(cluster) as c:
-            batched = study.run_study(st, tmp_path / "dask", client=c, batch_size=5,
+            batched = study.run_study(st, tmp_path / "dask", client=c, batch_size=len(k_w),
                                       progress=False, plots=False)
     finally:
         cluster.close()

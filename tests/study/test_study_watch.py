@@ -46,6 +46,7 @@ def _study(tmp_path, crash_fmu):
         "parameters": {"F.mode": [1, 0], "A.fail_time": [10.0, 20.0, 30.0]}}
 
 
+@pytest.mark.long  # the default tier has the watch's detection below (the cluster not ours)
 def test_a_cluster_without_workers_is_started_anew(tmp_path, crash_fmu, failing_restart):
     _, spec = _study(tmp_path, crash_fmu)
     st = study.study_from_dict(spec)
