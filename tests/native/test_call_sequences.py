@@ -260,8 +260,8 @@ class Runner:
         self.calls += 1
         if time.perf_counter() - t0 > CALL_LIMIT:
             self._bad("fmi2Instantiate too slow")
-        # fmi2ModelExchange: an instance where the FMU declares that interface (the native
-        # twins but GyroStabilizer; its calls: test_model_exchange_calls.py), freed again here,
+        # fmi2ModelExchange: an instance where the FMU declares that interface (every native
+        # twin; its calls: test_model_exchange_calls.py), freed again here,
         # so that the sequence goes on without an instance as after a NULL
         me = not cs and self.md.modelExchange is not None
         valid = name == "ok" and (cs or me) and guid_ok
