@@ -128,6 +128,18 @@ void model_event_indicators(NewtInstance *inst, double *z);
  * next time event after inst->time (INFINITY: none). 0, or -1 after newt_error(). */
 int model_event_update(NewtInstance *inst, int *states_changed, double *next_time);
 
+/* The four hooks above of an algebraic model (no states, no events: its Model Exchange outputs
+ * are those of the current inputs); a model without either writes this once at file scope. */
+#define NEWT_ALGEBRAIC_MODEL_EXCHANGE                                                          \
+    void model_set_states(NewtInstance *inst, const double *x) { (void)inst, (void)x; }       \
+    void model_set_time(NewtInstance *inst, double t) { (void)inst, (void)t; }                \
+    void model_event_indicators(NewtInstance *inst, double *z) { (void)inst, (void)z; }       \
+    int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)         \
+    {                                                                                          \
+        (void)inst, (void)states_changed, (void)next_time;                                     \
+        return 0;                                                                              \
+    }
+
 /* ---- provided by the layer (newt_instance.c, newt_support.c) ---------------------------- */
 
 /* Record the error message of the failing call (printf format); the layer logs it with the

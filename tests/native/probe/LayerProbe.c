@@ -76,23 +76,4 @@ void model_free_cache(NewtInstance *inst)
 }
 
 /* Model Exchange hooks: the probe declares no Model Exchange interface (no states, no events) */
-void model_set_states(NewtInstance *inst, const double *x)
-{
-    (void)inst, (void)x;
-}
-
-void model_set_time(NewtInstance *inst, double t)
-{
-    (void)inst, (void)t;
-}
-
-void model_event_indicators(NewtInstance *inst, double *z)
-{
-    (void)inst, (void)z;
-}
-
-int model_event_update(NewtInstance *inst, int *states_changed, double *next_time)
-{
-    (void)inst, (void)states_changed, (void)next_time;
-    return 0;
-}
+NEWT_ALGEBRAIC_MODEL_EXCHANGE
