@@ -24,7 +24,7 @@ import math
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -43,12 +43,36 @@ ERROR_VARIABLES = (
 )
 
 
+class _Values(Mapping):
+    """The states, and the coupled signals computed on first use (all of them at once: a
+    Python loop over the output grid, which most callers never need)."""
+
+    def __init__(self, states: dict, signal_names: Sequence[str],
+                 signals: Callable[[], dict]):
+        self._data = dict(states)
+        self._names = tuple(signal_names)
+        self._signals = signals
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._data and name in self._names:
+            self._data.update(self._signals())
+            self._names = ()
+        return self._data[name]
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self._data
+        yield from (n for n in self._names if n not in self._data)
+
+    def __len__(self) -> int:
+        return len(set(self._data) | set(self._names))
+
+
 @dataclass
 class Reference:
     """Reference solution on the output grid ``time``; ``values`` name -> array."""
 
     time: np.ndarray
-    values: dict
+    values: Mapping
     info: dict = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -206,19 +230,23 @@ def reference(params: Mapping[str, float] | None = None, sc: _scenario.Scenario 
         t = t_new
     states[:, 1] = np.maximum(states[:, 1], 0.0)
     vals = {name: states[:, i] for i, name in enumerate(("x", "v", "y_v", "y_u", "z_v", "z_u"))}
-    sig = {}
-    for i in range(n + 1):
-        st = states[i]
-        j = int(np.searchsorted(x_knots, st[0], side="right"))
-        sysm.x_lo = x_knots[j - 1] if j > 0 else -math.inf
-        sysm.x_hi = x_knots[j] if j < len(x_knots) else math.inf
-        for key, val in sysm.signals(t_out[i], st).items():
-            sig.setdefault(key, np.empty(n + 1))[i] = val
-    vals.update(sig)
+
+    def signals() -> dict:
+        sig = {}
+        for i in range(n + 1):
+            st = states[i]
+            j = int(np.searchsorted(x_knots, st[0], side="right"))
+            sysm.x_lo = x_knots[j - 1] if j > 0 else -math.inf
+            sysm.x_hi = x_knots[j] if j < len(x_knots) else math.inf
+            for key, val in sysm.signals(t_out[i], st).items():
+                sig.setdefault(key, np.empty(n + 1))[i] = val
+        return sig
+
     info = {"method": "DOP853", "rtol": rtol, "max_step": max_step, "road_max_step": road_max_step,
             "n_rhs": n_rhs, "wall_s": _time.perf_counter() - wall0, "road": repr(sysm.road),
             "tyre_lift_off": sysm.lift_off}
-    return Reference(t_out, vals, info)
+    names = sysm.signals(t_out[0], states[0]).keys()
+    return Reference(t_out, _Values(vals, names, signals), info)
 
 
 def _max_err(res, ref: Reference, column: str, key: str) -> float:

@@ -55,6 +55,20 @@ def test_reference_is_converged(ref):
         assert d < 1e-6 * max(np.ptp(ref[key]), 1e-3), (key, d)
 
 
+def test_reference_signals_are_there_before_they_are_computed():
+    """The coupled signals are computed on first use: the names are known before, and the
+    first use fills every one of them on the grid (wheel travel is y_v - y_u, exactly)."""
+    r = reference.reference(stop_time=0.5, step=1e-3)
+    names = set(r.values)
+    assert {"x", "v", "y_v", "y_u", "z_v", "z_u", "wheel_travel", "N_t", "F_t"} <= names
+    assert "wheel_travel" in r.values and "no such signal" not in r.values
+    assert np.array_equal(r["wheel_travel"], r["y_v"] - r["y_u"])
+    assert set(r.values) == names and len(r.values) == len(names)
+    assert all(len(r[k]) == len(r.time) and np.isfinite(r[k]).all() for k in names)
+    with pytest.raises(KeyError):
+        r["no such signal"]
+
+
 def test_reference_stop_is_held(ref):
     t_stop = scenario.DEFAULT.man.events["t_stop"]
     after = ref.time > t_stop + 1e-3
