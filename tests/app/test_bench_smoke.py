@@ -90,13 +90,14 @@ def test_sweep_benchmark_runs_and_reports(bench_ssp, tmp_path, capsys):
     assert len(res["ceiling_per_round"]) == 1 and res["ceiling_per_round"][0] > 0
 
 
-def test_study_benchmark_prints_both_tables(bench_ssp, tmp_path, capsys):
-    """``python -m newt_cosim.bench.study`` on a tiny study (the PythonFMU SSP on both rows):
+def test_study_benchmark_prints_both_tables(bench_ssp, native_fmus, tmp_path, capsys):
+    """``python -m newt_cosim.bench.study`` on a tiny study (the native and the PythonFMU SSP):
     every row ok and measured, the whole command timed (no figure is asserted)."""
     from newt_cosim.bench import study as bench_study
 
+    native = ssp_pack.pack_ssp(native_fmus, tmp_path / "NewtFrontSuspension-native.ssp")
     out = tmp_path / "study.json"
-    code = bench_study.main(["--native", str(bench_ssp), "--python", str(bench_ssp),
+    code = bench_study.main(["--native", str(native), "--python", str(bench_ssp),
                              "--rounds", "1", "--workers", "1", "--runs", "3",
                              "--python-runs", "2", "--whole", "2", "--json", str(out)])
     text = capsys.readouterr().out

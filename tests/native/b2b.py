@@ -159,24 +159,33 @@ class Agreement:
                 fh.write(text + "\n\n")
 
 
-def default_inputs(python_fmus, tmp_path_factory) -> dict:
-    """Every signal of the default scenario (NewtFrontSuspension SSP from the PythonFMU set,
-    30 s at 1 ms, the orchestrator's defaults), ``{"Component.variable": array}``; once per
-    test run (:func:`shared_build.shared_build`)."""
-    if "run" not in _DEFAULT:
+def pythonfmu_run(python_fmus, tmp_path_factory, system: str = "NewtFrontSuspension") -> dict:
+    """Every signal of ``system``'s default scenario over the PythonFMU set (the
+    NewtFrontSuspension SSP, or NewtHalfVehicle, packed from it), 30 s at 1 ms with the
+    orchestrator's defaults (Jacobi, inputs held): ``{"time": array, "Component.variable":
+    array}`` in the results' order; once per test run (:func:`shared_build.shared_build`), for
+    the back-to-back tests' inputs and the whole-system comparisons alike."""
+    if system not in _DEFAULT:
         from shared_build import shared_build
 
         def run(folder):
+            from newt_cosim.ssp import half
             from newt_cosim.ssp import pack as ssp_pack
             from orchestrator import simulate
 
-            ssp = ssp_pack.pack_ssp(python_fmus, folder / "NewtFrontSuspension.ssp")
+            pack = {"NewtFrontSuspension": ssp_pack.pack_ssp, "NewtHalfVehicle": half.pack}
+            ssp = pack[system](python_fmus, folder / f"{system}.ssp")
             res = simulate(ssp, step=1e-3, progress=False)
             return {"time": np.asarray(res.time),
                     **{n: np.asarray(v) for n, v in res.values.items()}}
 
-        _DEFAULT["run"] = shared_build(tmp_path_factory, "b2b_default_inputs", run)
-    return _DEFAULT["run"]
+        _DEFAULT[system] = shared_build(tmp_path_factory, f"pythonfmu_run_{system}", run)
+    return _DEFAULT[system]
+
+
+def default_inputs(python_fmus, tmp_path_factory) -> dict:
+    """Every signal of the default scenario (:func:`pythonfmu_run` of NewtFrontSuspension)."""
+    return pythonfmu_run(python_fmus, tmp_path_factory)
 
 
 # --------------------------------------------------------------------------- hypothesis tiers

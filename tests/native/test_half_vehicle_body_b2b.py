@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 import pytest
-from b2b import TOLERANCE, Agreement, examples_settings, tiers, unzipped
+from b2b import TOLERANCE, Agreement, examples_settings, pythonfmu_run, tiers, unzipped
 from b2b_run import FullTwin, compare, run_both, state_round_trip
 from hypothesis import given
 from hypothesis import strategies as st
@@ -35,7 +35,6 @@ from newt_physics.parameters import parameter_set
 NAME = "HalfVehicleBody"
 INPUTS = ("y_gf", "y_gr", "a", "F_D", "F_r", "F_link_f")
 P = parameter_set("half-vehicle")
-_DEFAULT: dict[str, dict] = {}
 
 
 @pytest.fixture(scope="module")
@@ -53,17 +52,8 @@ def scenario_params() -> dict:
 
 
 def half_vehicle_inputs(python_fmus, tmp_path_factory) -> dict:
-    """Every signal of the half-vehicle default scenario (NewtHalfVehicle over the PythonFMU
-    set, 30 s at 1 ms, the orchestrator's defaults), ``{"Component.variable": array}``; once."""
-    if "run" not in _DEFAULT:
-        from newt_cosim.ssp import half
-        from orchestrator import simulate
-
-        ssp = half.pack(python_fmus, tmp_path_factory.mktemp("hv_ssp") / "NewtHalfVehicle.ssp")
-        res = simulate(ssp, step=1e-3, progress=False)
-        _DEFAULT["run"] = {"time": np.asarray(res.time),
-                           **{n: np.asarray(v) for n, v in res.values.items()}}
-    return _DEFAULT["run"]
+    """Every signal of the half-vehicle default scenario (:func:`b2b.pythonfmu_run`)."""
+    return pythonfmu_run(python_fmus, tmp_path_factory, "NewtHalfVehicle")
 
 
 def _switches(run, which: str) -> int:

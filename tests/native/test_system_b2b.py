@@ -5,11 +5,12 @@ The 30 s default scenario (thesis manoeuvre with the pothole, 1 ms, Jacobi) of
 PythonFMU run within 1e-9 of each recorded signal's range, and so under Gauss-Seidel with
 extrapolation 2 (the long tier). Both SSPs are packed here from the same SSD
 (``newt_cosim.ssp.pack``), so the only difference between the two runs is the set of FMU
-binaries. The same for the half-vehicle variant (``NewtHalfVehicle.ssp`` against
-``NewtHalfVehicle-native.ssp``, packed by ``newt_cosim.ssp.half``), and for the gyro variant
-(``NewtWithGyro.ssp`` against ``NewtWithGyro-native.ssp``, packed by
-``newt_cosim.ssp.pack.pack_variant_ssp``: every component native, the GyroStabilizer stand-in
-included).
+binaries (the PythonFMU run at Jacobi with inputs held is the one the back-to-back tests take
+their inputs from, ``b2b.pythonfmu_run``, made once per test run). The same for the
+half-vehicle variant (``NewtHalfVehicle.ssp`` against ``NewtHalfVehicle-native.ssp``, packed
+by ``newt_cosim.ssp.half``), and for the gyro variant (``NewtWithGyro.ssp`` against
+``NewtWithGyro-native.ssp``, packed by ``newt_cosim.ssp.pack.pack_variant_ssp``: every
+component native, the GyroStabilizer stand-in included).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from b2b import pythonfmu_run
 from fmpy import read_model_description
 
 from newt_cosim.ssp import generate, half, pack
@@ -61,16 +63,22 @@ def _outputs(native_fmus, components) -> set[str]:
 
 @pytest.mark.parametrize("algorithm, extrapolation", [
     ("jacobi", 0), pytest.param("gauss-seidel", 2, marks=pytest.mark.long)])
-def test_default_scenario_native_equals_pythonfmu(ssps, native_fmus, algorithm, extrapolation):
+def test_default_scenario_native_equals_pythonfmu(ssps, native_fmus, python_fmus,
+                                                 tmp_path_factory, algorithm, extrapolation):
     outputs = _outputs(native_fmus, {c: c for c in generate.COMPONENTS})
-    _compare("NewtFrontSuspension", ssps, outputs, algorithm, extrapolation)
+    ref = (pythonfmu_run(python_fmus, tmp_path_factory, "NewtFrontSuspension")
+           if (algorithm, extrapolation) == ("jacobi", 0) else None)
+    _compare("NewtFrontSuspension", ssps, outputs, algorithm, extrapolation, ref)
 
 
 @pytest.mark.parametrize("algorithm, extrapolation", [
     ("jacobi", 0), pytest.param("gauss-seidel", 2, marks=pytest.mark.long)])
-def test_half_vehicle_native_equals_pythonfmu(half_ssps, native_fmus, algorithm, extrapolation):
+def test_half_vehicle_native_equals_pythonfmu(half_ssps, native_fmus, python_fmus,
+                                              tmp_path_factory, algorithm, extrapolation):
     outputs = _outputs(native_fmus, {c: cls.__name__ for c, cls in half.CLASSES.items()})
-    _compare("NewtHalfVehicle", half_ssps, outputs, algorithm, extrapolation)
+    ref = (pythonfmu_run(python_fmus, tmp_path_factory, "NewtHalfVehicle")
+           if (algorithm, extrapolation) == ("jacobi", 0) else None)
+    _compare("NewtHalfVehicle", half_ssps, outputs, algorithm, extrapolation, ref)
 
 
 @pytest.mark.parametrize("algorithm, extrapolation", [("jacobi", 0), ("gauss-seidel", 2)])
@@ -81,15 +89,18 @@ def test_newt_with_gyro_native_equals_pythonfmu(gyro_ssps, native_fmus, algorith
     _compare("NewtWithGyro", gyro_ssps, outputs, algorithm, extrapolation)
 
 
-def _compare(label, ssps, outputs, algorithm, extrapolation):
+def _compare(label, ssps, outputs, algorithm, extrapolation, ref=None):
+    """The native SSP's run against the PythonFMU SSP's (``ref``: that run already made, as
+    ``{"time": ..., name: array}``)."""
     py_ssp, nat_ssp = ssps
-    runs = [simulate(str(s), step=1e-3, algorithm=algorithm, extrapolation=extrapolation)
-            for s in (py_ssp, nat_ssp)]
-    ref, nat = runs
-    names = list(ref.names)
+    if ref is None:
+        res = simulate(str(py_ssp), step=1e-3, algorithm=algorithm, extrapolation=extrapolation)
+        ref = {"time": res.time, **dict(res.values.items())}
+    nat = simulate(str(nat_ssp), step=1e-3, algorithm=algorithm, extrapolation=extrapolation)
+    names = [n for n in ref if n != "time"]
     assert names == list(nat.names)
     assert outputs <= set(names)  # every output of every component is compared, not a handful
-    np.testing.assert_array_equal(np.asarray(ref.time), np.asarray(nat.time))
+    np.testing.assert_array_equal(np.asarray(ref["time"]), np.asarray(nat.time))
     worst = (0.0, "")
     for name in names:
         a, b = np.asarray(ref[name], dtype=float), np.asarray(nat[name], dtype=float)
