@@ -104,6 +104,8 @@ def _libcosim_run(ssp, stop, step, signals):
     return times, out
 
 
+@pytest.mark.long  # the native half-vehicle SSP under libcosim, every output over the whole
+# scenario, is the default tier's (tests/native/test_hosts_masters.py)
 def test_libcosim_runs_it_as_ours(archive, ours):
     pytest.importorskip("libcosimpy")
     times, lib = _libcosim_run(archive, T_END, H, SIGNALS)

@@ -173,12 +173,15 @@ def test_libcosim_runs_the_native_half_vehicle_ssp_as_our_master(native_fmus, tm
 
 # --------------------------------------------------------------------------- (e) FMPy SSP
 
+@pytest.mark.parametrize("whole", [False, pytest.param(True, marks=pytest.mark.long)],
+                         ids=["6s", "whole"])
 def test_fmpy_simulate_ssp_runs_the_native_ssp_with_the_two_shims(native_ssp, ours_native,
-                                                                  tmp_path, monkeypatch):
+                                                                  tmp_path, monkeypatch, whole):
     """Unmodified, FMPy 0.3.32 fails on the native SSP exactly as on the PythonFMU one (no
     String parameters; the unconnected RigidLongitudinal.psi wired to TorqueProfile.T_r, so
-    the step at 5.001 s is discarded: mu_f = inf); with bench_runners.fmpy_shims it runs the
-    whole scenario and agrees with our master within 1e-9 of range (measured: <= 6e-11)."""
+    the step at 5.001 s is discarded: mu_f = inf); with bench_runners.fmpy_shims it runs
+    past that step (the first 6 s; the long tier: the whole scenario) and agrees with our
+    master within 1e-9 of range (measured: <= 6e-11)."""
     from newt_cosim.bench import runners as bench_runners
 
     folder = tmp_path / "ssp"
@@ -199,7 +202,7 @@ def test_fmpy_simulate_ssp_runs_the_native_ssp_with_the_two_shims(native_ssp, ou
     monkeypatch.setattr(fs, "set_value", fs.set_value)
     monkeypatch.setattr(fs, "get_connections", fs.get_connections)
     bench_runners.fmpy_shims()
-    stop = float(ours_native.time[-1])
+    stop = float(ours_native.time[-1]) if whole else 6.0
     res = fs.simulate_ssp(str(native_ssp), stop_time=stop, step_size=H,
                           parameter_set=bench_runners._fmpy_parameter_set(folder))
     assert len(res) >= int(round(stop / H))
