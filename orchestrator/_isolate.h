@@ -7,7 +7,10 @@
  * futex in short slices (between slices the proxy checks that the child lives and the call
  * timeout; the host that its parent lives). One round trip per FMI call; SetReal values in step
  * mode travel with the next request, and the Reals read after the previous DoStep are read back
- * with the next DoStep (prefetch), so a macro step of set + doStep + get is one round trip.
+ * with the next DoStep (prefetch), so a macro step of set + doStep + get is one round trip. Model
+ * Exchange: SetTime and SetContinuousStates travel with the next request too (applied before it
+ * in that order: time, states, the deferred SetReals), so one right-hand side evaluation
+ * (set time, set states, get derivatives) is one round trip.
  */
 #ifndef ORCHESTRATOR_ISOLATE_H
 #define ORCHESTRATOR_ISOLATE_H
@@ -18,11 +21,12 @@
 #include "fmi2Functions.h"
 #include "fmi3FunctionTypes.h"
 
-#define ISO_ABI 1
+#define ISO_ABI 2
 #define ISO_PAYLOAD (1u << 20)   /* bytes of each payload area (request, answer) */
 #define ISO_MAXP 4096            /* deferred SetReal values */
 #define ISO_MAXB 64              /* deferred SetReal calls */
 #define ISO_MAXPF 4096           /* prefetched Reals */
+#define ISO_MAXX 4096            /* deferred continuous states (Model Exchange) */
 
 /* operations: one per forwarded FMI call (names in iso_op_name, also isolation.py) */
 enum {
@@ -36,6 +40,10 @@ enum {
     OP_GET_FLOAT32, OP_SET_FLOAT32, OP_GET_INT8, OP_SET_INT8, OP_GET_UINT8, OP_SET_UINT8,
     OP_GET_INT16, OP_SET_INT16, OP_GET_UINT16, OP_SET_UINT16, OP_GET_UINT32, OP_SET_UINT32,
     OP_GET_INT64, OP_SET_INT64, OP_GET_UINT64, OP_SET_UINT64, OP_GET_BINARY, OP_SET_BINARY,
+    /* Model Exchange (both versions) */
+    OP_SET_TIME, OP_SET_STATES, OP_GET_STATES, OP_GET_DERIVATIVES, OP_GET_EVENT_INDICATORS,
+    OP_GET_NOMINALS, OP_COMPLETED_STEP, OP_ENTER_EVENT_MODE, OP_NEW_DISCRETE_STATES,
+    OP_ENTER_CT_MODE,
     OP_COUNT
 };
 
@@ -48,9 +56,13 @@ static const char *const iso_op_names[OP_COUNT] = {
     "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative",
     "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2GetStatus",
     "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
-    "fmi2SetDebugLogging"};
+    "fmi2SetDebugLogging",
+    [OP_SET_TIME] = "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetContinuousStates",
+    "fmi2GetDerivatives", "fmi2GetEventIndicators", "fmi2GetNominalsOfContinuousStates",
+    "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode"};
 
-/* the same ops of an FMI 3.0 library (NULL: no such call in FMI 3.0 co-simulation) */
+/* the same ops of an FMI 3.0 library (NULL: no such call in FMI 3.0) */
 static const char *const iso_op_names3[OP_COUNT] = {
     "(none)", "fmi3InstantiateCoSimulation", "fmi3FreeInstance", NULL,
     "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
@@ -62,7 +74,11 @@ static const char *const iso_op_names3[OP_COUNT] = {
     "fmi3GetFloat32", "fmi3SetFloat32", "fmi3GetInt8", "fmi3SetInt8", "fmi3GetUInt8",
     "fmi3SetUInt8", "fmi3GetInt16", "fmi3SetInt16", "fmi3GetUInt16", "fmi3SetUInt16",
     "fmi3GetUInt32", "fmi3SetUInt32", "fmi3GetInt64", "fmi3SetInt64", "fmi3GetUInt64",
-    "fmi3SetUInt64", "fmi3GetBinary", "fmi3SetBinary"};
+    "fmi3SetUInt64", "fmi3GetBinary", "fmi3SetBinary",
+    "fmi3SetTime", "fmi3SetContinuousStates", "fmi3GetContinuousStates",
+    "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators",
+    "fmi3GetNominalsOfContinuousStates", "fmi3CompletedIntegratorStep", "fmi3EnterEventMode",
+    "fmi3UpdateDiscreteStates", "fmi3EnterContinuousTimeMode"};
 
 /* the name of an op in messages: its FMI 2.0 or 3.0 function */
 static inline const char *iso_name(int version, int op) {
@@ -83,7 +99,8 @@ typedef struct {
     int32_t abi;
     int32_t version;                 /* FMI version of the library the host loads: 2 or 3 */
     int32_t op, status;
-    int32_t failed_op;               /* a deferred SetReal failed: OP_SET_REAL, else OP_NONE */
+    int32_t failed_op;               /* the deferred call that failed (OP_SET_REAL, OP_SET_TIME,
+                                        OP_SET_STATES), else OP_NONE */
     int32_t i0, i1;
     double d0, d1, d2, d3;
     uint64_t n0, n1;
@@ -93,6 +110,11 @@ typedef struct {
     uint32_t batch_end[ISO_MAXB];
     fmi2ValueReference pend_vr[ISO_MAXP];
     double pend_val[ISO_MAXP];
+    /* Model Exchange: time and continuous states deferred to the next request */
+    int32_t pend_time_set;
+    double pend_time;
+    uint32_t pend_nx;                /* 0: no states deferred */
+    double pend_x[ISO_MAXX];
     /* Reals the host reads after each DoStep (the proxy learns them from the GetReal after) */
     uint32_t npf;
     int32_t pf_status;               /* status of that read, -1 not read */

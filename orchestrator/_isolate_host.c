@@ -2,7 +2,8 @@
  * calls the proxy (_isolate_proxy.c) forwards over the shared-memory channel (_isolate.h).
  *
  * The library is FMI 2.0 or, if the channel says version 3, FMI 3.0 (its calls in
- * _isolate_host3.c, included here): the loop below is the same for both.
+ * _isolate_host3.c, included here), co-simulation or Model Exchange (the Model Exchange calls
+ * of both versions in _isolate_host_me.c): the loop below is the same for all.
  *
  * usage: isolate_host FD LIBRARY PARENT_PID [PRELOAD [PYTHONPATH]]
  *   FD: the channel's memfd; LIBRARY: the FMU's binary; PARENT_PID: the master's process;
@@ -108,11 +109,33 @@ static int set_reals(const fmi2ValueReference *vr, size_t n, const double *v) {
     return p_SetReal ? p_SetReal(comp, vr, n, v) : fmi2Error;
 }
 
+static int me_set_time(double t);
+static int me_set_states(const double *x, size_t nx);
+
+/* the deferred calls, in this order: SetTime, SetContinuousStates, the SetReal batches */
 static void apply_deferred(void) {
+    int st;
+    if (ch->pend_time_set) {
+        atomic_store(&ch->running, OP_SET_TIME);
+        if ((st = me_set_time(ch->pend_time)) > fmi2Warning) {
+            ch->status = st;
+            ch->failed_op = OP_SET_TIME;
+            return;
+        }
+    }
+    if (ch->pend_nx) {
+        atomic_store(&ch->running, OP_SET_STATES);
+        if ((st = me_set_states(ch->pend_x, ch->pend_nx)) > fmi2Warning) {
+            ch->status = st;
+            ch->failed_op = OP_SET_STATES;
+            return;
+        }
+    }
+    atomic_store(&ch->running, OP_SET_REAL);
     uint32_t lo = 0;
     for (uint32_t b = 0; b < ch->nbatch; b++) {
         uint32_t hi = ch->batch_end[b];
-        int st = set_reals(ch->pend_vr + lo, hi - lo, ch->pend_val + lo);
+        st = set_reals(ch->pend_vr + lo, hi - lo, ch->pend_val + lo);
         if (st > fmi2Warning) {
             ch->status = st;
             ch->failed_op = OP_SET_REAL;
@@ -154,7 +177,7 @@ static void execute(int op) {
         const char *name = (const char *)q, *guid = name + strlen(name) + 1;
         const char *res = guid + strlen(guid) + 1;
         NEED(Instantiate);
-        comp = p_Instantiate(name, fmi2CoSimulation, guid, res, &callbacks, ch->i0, ch->i1);
+        comp = p_Instantiate(name, (fmi2Type)ch->n1, guid, res, &callbacks, ch->i0, ch->i1);
         ch->status = comp ? fmi2OK : fmi2Error;
         break;
     }
@@ -284,6 +307,7 @@ static void execute(int op) {
 }
 
 #include "_isolate_host3.c"
+#include "_isolate_host_me.c"
 
 int main(int argc, char **argv) {
     if (argc < 4 || argc > 6) {
@@ -323,6 +347,7 @@ int main(int argc, char **argv) {
         return 4;
     }
     if (ch->version == 3) load3(lib); else load(lib);
+    load_me(lib, ch->version);
     seen_to_host = 0;                 /* the first request may be posted already */
     uint32_t done = 0;
     for (;;) {
@@ -332,13 +357,12 @@ int main(int argc, char **argv) {
         int op = ch->op;
         ch->failed_op = OP_NONE;
         ch->status = fmi2OK;
-        if (ch->nbatch) {
-            atomic_store(&ch->running, OP_SET_REAL);
-            apply_deferred();
-        }
+        if (ch->nbatch || ch->pend_time_set || ch->pend_nx) apply_deferred();
         if (ch->failed_op == OP_NONE) {
             atomic_store(&ch->running, op);
-            if (ch->version == 3) execute3(op); else execute(op);
+            if (op >= OP_SET_TIME) execute_me(op);
+            else if (ch->version == 3) execute3(op);
+            else execute(op);
         }
         atomic_store(&ch->running, -1);
         done = req;

@@ -1,4 +1,4 @@
-/* The isolation host's FMI 3.0 co-simulation calls: included by _isolate_host.c, whose loop,
+/* The isolation host's FMI 3.0 calls (Model Exchange's in _isolate_host_me.c): included by _isolate_host.c, whose loop,
  * channel, logging and crash behaviour are the same for both versions. The proxy's FMI 3.0
  * layer (_isolate_proxy3.c) posts the same ops as its FMI 2.0 one where the call exists in both
  * (OP_DO_STEP is fmi3DoStep here, OP_GET_REAL fmi3GetFloat64, ...) and the OP_*  of _isolate.h
@@ -7,8 +7,9 @@
  */
 
 #define FMI3(name) static fmi3##name##TYPE *q_##name;
-FMI3(InstantiateCoSimulation) FMI3(FreeInstance) FMI3(SetDebugLogging)
-FMI3(EnterInitializationMode) FMI3(ExitInitializationMode) FMI3(Terminate) FMI3(Reset)
+FMI3(InstantiateCoSimulation) FMI3(InstantiateModelExchange) FMI3(FreeInstance)
+FMI3(SetDebugLogging) FMI3(EnterInitializationMode) FMI3(ExitInitializationMode)
+FMI3(Terminate) FMI3(Reset)
 FMI3(GetFloat32) FMI3(SetFloat32) FMI3(GetFloat64) FMI3(SetFloat64) FMI3(GetInt8) FMI3(SetInt8)
 FMI3(GetUInt8) FMI3(SetUInt8) FMI3(GetInt16) FMI3(SetInt16) FMI3(GetUInt16) FMI3(SetUInt16)
 FMI3(GetInt32) FMI3(SetInt32) FMI3(GetUInt32) FMI3(SetUInt32) FMI3(GetInt64) FMI3(SetInt64)
@@ -20,8 +21,9 @@ FMI3(DeserializeFMUState)
 
 static void load3(void *lib) {
 #define SYM(name) q_##name = (fmi3##name##TYPE *)dlsym(lib, "fmi3" #name);
-    SYM(InstantiateCoSimulation) SYM(FreeInstance) SYM(SetDebugLogging)
-    SYM(EnterInitializationMode) SYM(ExitInitializationMode) SYM(Terminate) SYM(Reset)
+    SYM(InstantiateCoSimulation) SYM(InstantiateModelExchange) SYM(FreeInstance)
+    SYM(SetDebugLogging) SYM(EnterInitializationMode) SYM(ExitInitializationMode)
+    SYM(Terminate) SYM(Reset)
     SYM(GetFloat32) SYM(SetFloat32) SYM(GetFloat64) SYM(SetFloat64) SYM(GetInt8) SYM(SetInt8)
     SYM(GetUInt8) SYM(SetUInt8) SYM(GetInt16) SYM(SetInt16) SYM(GetUInt16) SYM(SetUInt16)
     SYM(GetInt32) SYM(SetInt32) SYM(GetUInt32) SYM(SetUInt32) SYM(GetInt64) SYM(SetInt64)
@@ -70,6 +72,13 @@ static void execute3(int op) {
         const char *res = token + strlen(token) + 1;
         size_t off = (size_t)((const unsigned char *)res + strlen(res) + 1 - q);
         const fmi3ValueReference *req = (const fmi3ValueReference *)(q + align8(off));
+        if (ch->i1) {                        /* Model Exchange */
+            NEED3(InstantiateModelExchange);
+            comp = q_InstantiateModelExchange(name, token, res, ch->i0 & 1, (ch->i0 >> 1) & 1,
+                                              NULL, logger3);
+            ch->status = comp ? fmi3OK : fmi3Error;
+            break;
+        }
         NEED3(InstantiateCoSimulation);
         comp = q_InstantiateCoSimulation(name, token, res, ch->i0 & 1, (ch->i0 >> 1) & 1,
                                          (ch->i0 >> 2) & 1, (ch->i0 >> 3) & 1, n ? req : NULL,

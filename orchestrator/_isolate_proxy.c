@@ -1,5 +1,5 @@
-/* Isolation proxy: an FMI 2.0 co-simulation library (and FMI 3.0, its layer _isolate_proxy3.c
- * included at the end) that the master loads in place of an FMU's own binary
+/* Isolation proxy: an FMI 2.0 co-simulation and Model Exchange library (its Model Exchange calls
+ * in _isolate_proxy_me.c; FMI 3.0, its layer _isolate_proxy3.c, both included at the end) that the master loads in place of an FMU's own binary
  * (orchestrator/isolation.py). Each instance starts a host process
  * (_isolate_host.c) that loads the real binary, and forwards every FMI call over a shared-memory
  * channel (_isolate.h). To the master (the Python loop and the C kernels alike) it is an FMU
@@ -96,7 +96,8 @@ typedef struct {
     size_t strcap;
     fmi2String *strptr;
     size_t strn;
-    int version;             /* 3: made by fmi3InstantiateCoSimulation (else FMI 2.0) */
+    int version;             /* 3: made by an fmi3Instantiate... (else FMI 2.0) */
+    int me;                  /* a Model Exchange instance: SetTime, SetContinuousStates deferred */
     fmi3LogMessageCallback log3;
     fmi3InstanceEnvironment env3;
 } Proxy;
@@ -253,9 +254,11 @@ static fmi2Status call(Proxy *p, int op) {
         }
     }
     ch->npend = ch->nbatch = 0;
-    if (ch->failed_op == OP_SET_REAL)
+    ch->pend_time_set = 0;
+    ch->pend_nx = 0;
+    if (ch->failed_op != OP_NONE)
         plog(p, ch->status, "%s returned status %d (its values were sent with %s)",
-             iso_name(p->version, OP_SET_REAL), ch->status, iso_name(p->version, op));
+             iso_name(p->version, ch->failed_op), ch->status, iso_name(p->version, op));
     if (ch->status == fmi2Fatal) p->fatal = 1;
     return (fmi2Status)ch->status;
 }
@@ -380,11 +383,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     if (!p) return NULL;
     if (cb) p->cb = *cb;
     snprintf(p->name, sizeof p->name, "%s", name ? name : "");
-    if (type != fmi2CoSimulation) {
-        plog(p, fmi2Error, "the isolation proxy forwards co-simulation only");
-        free(p);
-        return NULL;
-    }
+    p->me = type == fmi2ModelExchange;
     if (start_host(p, 2)) return NULL;
     Channel *ch = p->ch;
     size_t off = put_str(ch->req_data, 0, name);
@@ -392,6 +391,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     off = put_str(ch->req_data, off, resources);
     ch->i0 = visible;
     ch->i1 = logging;
+    ch->n1 = (uint64_t)type;
     return instantiated(p, off != (size_t)-1);
 }
 
@@ -734,4 +734,5 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     return st;
 }
 
+#include "_isolate_proxy_me.c"
 #include "_isolate_proxy3.c"

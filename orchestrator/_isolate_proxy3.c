@@ -1,13 +1,14 @@
-/* The isolation proxy's FMI 3.0 co-simulation layer: included at the end of _isolate_proxy.c,
- * so one library exports both versions' functions and an FMI 3.0 instance is the same Proxy
- * (version 3): the same host start, round trip, crash and timeout handling, SetFloat64
- * deferral and GetFloat64 prefetch as FMI 2.0's SetReal and GetReal. The calls both versions
- * have travel as the same ops (_isolate.h; the host's FMI 3.0 side is _isolate_host3.c).
+/* The isolation proxy's FMI 3.0 layer, co-simulation and Model Exchange: included at the end
+ * of _isolate_proxy.c, so one library exports both versions' functions and an FMI 3.0 instance
+ * is the same Proxy (version 3): the same host start, round trip, crash and timeout handling,
+ * SetFloat64 deferral and GetFloat64 prefetch as FMI 2.0's SetReal and GetReal, the same
+ * deferred SetTime and SetContinuousStates (_isolate_proxy_me.c). The calls both versions have
+ * travel as the same ops (_isolate.h; the host's FMI 3.0 side is _isolate_host3.c).
  *
- * FMPy binds every function of fmi3FunctionTypes.h, so all are defined; those co-simulation
- * without event mode never calls (Model Exchange, Scheduled Execution, clocks, event mode,
- * configuration mode, derivatives, dependencies) log that they are not forwarded and return
- * fmi3Error (NULL for the instantiate functions).
+ * FMPy binds every function of fmi3FunctionTypes.h, so all are defined; those neither
+ * co-simulation without event mode nor Model Exchange calls (Scheduled Execution, clocks,
+ * step and configuration mode, derivatives, dependencies) log that they are not forwarded and
+ * return fmi3Error (NULL for the instantiate function).
  */
 #include "fmi3Functions.h"
 
@@ -42,6 +43,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     ch->n0 = nRequired;
     ch->i0 = (visible ? 1 : 0) | (logging ? 2 : 0) | (eventModeUsed ? 4 : 0)
         | (earlyReturnAllowed ? 8 : 0);
+    ch->i1 = 0;                               /* co-simulation */
     return instantiated(p, ok);
 }
 
@@ -262,12 +264,82 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte bytes[]
     return (fmi3Status)fmi2DeSerializeFMUstate(instance, (const fmi2Byte *)bytes, size, state);
 }
 
+/* ---------------------------------------------------------------- Model Exchange */
+
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 t) {
+    PROXY3(instance);
+    return (fmi3Status)me_set_time(p, t);
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[], size_t n) {
+    PROXY3(instance);
+    return (fmi3Status)me_set_states(p, x, n);
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_t n) {
+    PROXY3(instance);
+    return (fmi3Status)me_vector(p, OP_GET_STATES, x, n);
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 dx[],
+                                             size_t n) {
+    PROXY3(instance);
+    return (fmi3Status)me_vector(p, OP_GET_DERIVATIVES, dx, n);
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 z[], size_t n) {
+    PROXY3(instance);
+    return (fmi3Status)me_vector(p, OP_GET_EVENT_INDICATORS, z, n);
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 x[],
+                                             size_t n) {
+    PROXY3(instance);
+    return (fmi3Status)me_vector(p, OP_GET_NOMINALS, x, n);
+}
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetPrior,
+                                       fmi3Boolean *enterEventMode,
+                                       fmi3Boolean *terminateSimulation) {
+    PROXY3(instance);
+    int enter, term;
+    fmi3Status st = (fmi3Status)me_completed(p, noSetPrior, &enter, &term);
+    *enterEventMode = enter != 0;
+    *terminateSimulation = term != 0;
+    return st;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+    PROXY3(instance);
+    return (fmi3Status)plain(p, OP_ENTER_EVENT_MODE);
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *update,
+                                    fmi3Boolean *term, fmi3Boolean *nominals,
+                                    fmi3Boolean *values, fmi3Boolean *defined,
+                                    fmi3Float64 *next) {
+    PROXY3(instance);
+    int f[5];
+    fmi3Status st = (fmi3Status)me_discrete(p, f, next);
+    *update = f[0] != 0;
+    *term = f[1] != 0;
+    *nominals = f[2] != 0;
+    *values = f[3] != 0;
+    *defined = f[4] != 0;
+    return st;
+}
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    PROXY3(instance);
+    return (fmi3Status)plain(p, OP_ENTER_CT_MODE);
+}
+
 /* ---------------------------------------------------------------- not forwarded */
 
 static fmi3Status not_forwarded(fmi3Instance instance, const char *what) {
     Proxy *p = instance;
     if (p) plog(p, fmi2Error, "%s is not forwarded by the isolation proxy (co-simulation "
-                "without event mode only)", what);
+                "without event mode and Model Exchange only)", what);
     return fmi3Error;
 }
 
@@ -278,8 +350,22 @@ static void refuse(fmi3InstanceEnvironment env, fmi3LogMessageCallback log, cons
 fmi3Instance fmi3InstantiateModelExchange(
     fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
     fmi3Boolean logging, fmi3InstanceEnvironment env, fmi3LogMessageCallback log) {
-    refuse(env, log, "the isolation proxy forwards co-simulation only, not Model Exchange");
-    return NULL;
+    Proxy *p = calloc(1, sizeof *p);
+    if (!p) return NULL;
+    p->log3 = log;
+    p->env3 = env;
+    p->version = 3;
+    p->me = 1;
+    snprintf(p->name, sizeof p->name, "%s", name ? name : "");
+    if (start_host(p, 3)) return NULL;
+    Channel *ch = p->ch;
+    size_t off = put_str(ch->req_data, 0, name);
+    off = put_str(ch->req_data, off, token);
+    off = put_str(ch->req_data, off, resources);
+    ch->n0 = 0;
+    ch->i0 = (visible ? 1 : 0) | (logging ? 2 : 0);
+    ch->i1 = 1;                               /* Model Exchange */
+    return instantiated(p, off != (size_t)-1);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(
@@ -296,7 +382,6 @@ fmi3Instance fmi3InstantiateScheduledExecution(
     fmi3Status name params { return not_forwarded(instance, #name); }
 
 typedef const fmi3ValueReference VRS[];
-NOT_FORWARDED(fmi3EnterEventMode, (fmi3Instance instance))
 NOT_FORWARDED(fmi3EnterStepMode, (fmi3Instance instance))
 NOT_FORWARDED(fmi3GetClock, (fmi3Instance instance, VRS vr, size_t n, fmi3Clock v[]))
 NOT_FORWARDED(fmi3SetClock, (fmi3Instance instance, VRS vr, size_t n, const fmi3Clock v[]))
@@ -331,22 +416,6 @@ NOT_FORWARDED(fmi3SetShiftDecimal, (fmi3Instance instance, VRS vr, size_t n,
 NOT_FORWARDED(fmi3SetShiftFraction, (fmi3Instance instance, VRS vr, size_t n,
                                      const fmi3UInt64 c[], const fmi3UInt64 r[]))
 NOT_FORWARDED(fmi3EvaluateDiscreteStates, (fmi3Instance instance))
-NOT_FORWARDED(fmi3UpdateDiscreteStates,
-              (fmi3Instance instance, fmi3Boolean *update, fmi3Boolean *term,
-               fmi3Boolean *nominals, fmi3Boolean *values, fmi3Boolean *defined,
-               fmi3Float64 *next))
-NOT_FORWARDED(fmi3EnterContinuousTimeMode, (fmi3Instance instance))
-NOT_FORWARDED(fmi3CompletedIntegratorStep, (fmi3Instance instance, fmi3Boolean noSetPrior,
-                                            fmi3Boolean *event, fmi3Boolean *term))
-NOT_FORWARDED(fmi3SetTime, (fmi3Instance instance, fmi3Float64 time))
-NOT_FORWARDED(fmi3SetContinuousStates, (fmi3Instance instance, const fmi3Float64 x[],
-                                        size_t n))
-NOT_FORWARDED(fmi3GetContinuousStateDerivatives, (fmi3Instance instance, fmi3Float64 dx[],
-                                                  size_t n))
-NOT_FORWARDED(fmi3GetEventIndicators, (fmi3Instance instance, fmi3Float64 z[], size_t n))
-NOT_FORWARDED(fmi3GetContinuousStates, (fmi3Instance instance, fmi3Float64 x[], size_t n))
-NOT_FORWARDED(fmi3GetNominalsOfContinuousStates, (fmi3Instance instance, fmi3Float64 x[],
-                                                  size_t n))
 NOT_FORWARDED(fmi3GetNumberOfEventIndicators, (fmi3Instance instance, size_t *n))
 NOT_FORWARDED(fmi3GetNumberOfContinuousStates, (fmi3Instance instance, size_t *n))
 NOT_FORWARDED(fmi3GetOutputDerivatives, (fmi3Instance instance, VRS vr, size_t n,

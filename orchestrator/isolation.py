@@ -72,10 +72,11 @@ from .loader import binary_path
 from .step_kernel import cache_dir
 
 ANNOTATION_TYPE = "org.orchestrator.isolation"
-ABI = 1
+ABI = 2
 HERE = Path(__file__).resolve().parent
 SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c",
-           HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c")
+           HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c", HERE / "_isolate_proxy_me.c",
+           HERE / "_isolate_host_me.c")
 CFLAGS = ("-O2", "-std=gnu11", "-Wall")
 ALIVE, EXITED, SIGNALLED, TIMED_OUT, INTERRUPTED = range(5)
 
@@ -162,15 +163,14 @@ def build():
 # --------------------------------------------------------------------------- which components
 
 def check_isolatable(component):
-    """FMUError unless the proxy can forward this component's interface (FMI 2.0 or 3.0
-    co-simulation)."""
+    """FMUError unless the proxy can forward this component's interface (FMI 2.0 or 3.0,
+    co-simulation or Model Exchange)."""
     md = component.model_description
-    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
-        kind = (f"FMI {md.fmiVersion} "
-                + ("co-simulation" if md.coSimulation is not None else "model exchange"))
+    if md.fmiVersion not in ("2.0", "3.0") or (md.coSimulation is None
+                                               and md.modelExchange is None):
         raise FMUError(f"component '{component.name}' cannot be isolated: the isolation proxy "
-                       f"forwards FMI 2.0 and 3.0 co-simulation only, this is {kind}",
-                       component=component.name)
+                       f"forwards FMI 2.0 and 3.0 co-simulation and Model Exchange only, this "
+                       f"is FMI {md.fmiVersion}", component=component.name)
 
 
 def ssd_isolation(ssd):
@@ -241,8 +241,10 @@ def resolve(system, isolate=None, call_timeout=None):
 
 # --------------------------------------------------------------------------- the instance
 
-class IsolatedInstance(FMUInstance):
-    """An :class:`~orchestrator.fmu_instance.FMUInstance` whose FMU runs in a child process.
+class _Isolated:
+    """What every isolated component class adds to its in-process class (the mixin before it
+    in the bases): the proxy configured before instantiation, the child's crash reports, the
+    round-trip count, the close that only ends a crashed child.
 
     ``call_timeout``: seconds an FMI call may take before the child is killed (None: no limit;
     a crash is detected either way)."""
@@ -250,21 +252,18 @@ class IsolatedInstance(FMUInstance):
     isolated = True
 
     def __init__(self, name, fmu_path, model_description, cache=None, sha256=None,
-                 call_timeout=None):
+                 call_timeout=None, **kw):
         self.call_timeout = call_timeout
         self._proxy, self._host = build()
-        super().__init__(name, fmu_path, model_description, cache=cache, sha256=sha256)
+        super().__init__(name, fmu_path, model_description, cache=cache, sha256=sha256, **kw)
 
-    def _slave(self, md):
-        mid = md.coSimulation.modelIdentifier
-        ext = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" \
-            else ".so"
-        self.real_library = Path(self._tmp) / "binaries" / fmpy.platform / f"{mid}{ext}"
-        if not self.real_library.is_file():
-            raise FMUError(f"no binary {self.real_library.name} for {fmpy.platform}",
-                           component=self.name)
-        return FMU2Slave(guid=md.guid, unzipDirectory=self._tmp, modelIdentifier=mid,
-                         instanceName=self.name, libraryPath=str(self._proxy))
+    def _real_library(self, md):
+        """The FMU's own binary (the child loads it), FMUError if it has none here."""
+        path = Path(self._tmp) / binary_path(md)
+        if not path.is_file():
+            plat = fmpy.platform_tuple if md.fmiVersion.startswith("3.") else fmpy.platform
+            raise FMUError(f"no binary {path.name} for {plat}", component=self.name)
+        return path
 
     def instantiate(self, logging_on=True):
         _STATE["lib"].isolate_clear_interrupt()
@@ -352,16 +351,25 @@ class IsolatedInstance(FMUInstance):
             self._cleanup(reuse=self.failed_status is None)
 
 
-class IsolatedFMI3Instance(IsolatedInstance, FMI3Instance):
-    """An isolated FMI 3.0 co-simulation component: the in-process
-    :class:`~orchestrator.fmi3_instance.FMI3Instance` with the proxy's FMI 3.0 functions
-    loaded in place of the FMU's binary (the crash handling is :class:`IsolatedInstance`'s)."""
+class IsolatedInstance(_Isolated, FMUInstance):
+    """An isolated FMI 2.0 co-simulation component: the in-process
+    :class:`~orchestrator.fmu_instance.FMUInstance` with the proxy loaded in place of the
+    FMU's binary."""
 
     def _slave(self, md):
-        self.real_library = Path(self._tmp) / binary_path(md)
-        if not self.real_library.is_file():
-            raise FMUError(f"no binary {self.real_library.name} for {fmpy.platform_tuple}",
-                           component=self.name)
+        self.real_library = self._real_library(md)
+        return FMU2Slave(guid=md.guid, unzipDirectory=self._tmp,
+                         modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName=self.name, libraryPath=str(self._proxy))
+
+
+class IsolatedFMI3Instance(_Isolated, FMI3Instance):
+    """An isolated FMI 3.0 co-simulation component: the in-process
+    :class:`~orchestrator.fmi3_instance.FMI3Instance` with the proxy's FMI 3.0 functions
+    loaded in place of the FMU's binary."""
+
+    def _slave(self, md):
+        self.real_library = self._real_library(md)
         return _ProxyFMU3Slave(self._proxy, guid=md.guid, unzipDirectory=self._tmp,
                                modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=self.name)
@@ -376,6 +384,9 @@ class IsolatedFMI3Instance(IsolatedInstance, FMI3Instance):
 def isolated_class(md):
     """The isolated component class of a model description :func:`check_isolatable` let
     through."""
+    if md.coSimulation is None:
+        from .isolation_me import IsolatedModelExchangeInstance  # loads CVode: on demand
+        return IsolatedModelExchangeInstance
     return IsolatedFMI3Instance if md.fmiVersion.startswith("3.") else IsolatedInstance
 
 

@@ -126,9 +126,7 @@ class ModelExchangeInstance(fi.FMUInstance):
                 raise FMUError(f"GUID mismatch: checked {md.guid}, extracted {extracted}",
                                file=fmu_path, component=name)
             self.md = md
-            cls = FMU3Model if self.fmi3 else FMU2Model
-            self.fmu = cls(guid=md.guid, unzipDirectory=self._tmp,
-                           modelIdentifier=me.modelIdentifier, instanceName=name)
+            self.fmu = self._model(md)
         except OrchestratorError:
             self._cleanup()
             raise
@@ -148,6 +146,12 @@ class ModelExchangeInstance(fi.FMUInstance):
         self._start = self._stop = None
         self._steps = 0
         self._saved = {}                  # handles of the states saved via c_get_state
+
+    def _model(self, md):
+        """The FMPy model of the extracted FMU (an isolated instance loads its proxy)."""
+        cls = FMU3Model if self.fmi3 else FMU2Model
+        return cls(guid=md.guid, unzipDirectory=self._tmp,
+                   modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
 
     @staticmethod
     def _tolerance(tolerance, md):
@@ -282,11 +286,14 @@ class ModelExchangeInstance(fi.FMUInstance):
     def terminate(self):
         self._call("fmi2Terminate")
 
-    def close(self, terminate=True):
+    def _free_integrator(self):
         if self.integrator is not None:
             self._steps = self.integrator.n_steps
             self.integrator.free()
             self.integrator = None
+
+    def close(self, terminate=True):
+        self._free_integrator()
         if not self.fmi3:
             return super().close(terminate)
         freed = False
