@@ -135,14 +135,15 @@ def instantiate(component, cache=None, isolate=None, integrator_tolerance=None):
     loaded); ``integrator_tolerance``: the Model Exchange components' integrator tolerance, one
     float or ``{name: float}`` (:mod:`orchestrator.me_settings`)."""
     name, path, md = component.name, Path(component.fmu_path), component.model_description
+    kind = component.capabilities.kind
+    me = {}
+    if kind in (FMI2_ME, FMI3_ME):
+        tol = integrator_tolerance
+        me["tolerance"] = tol.get(name) if isinstance(tol, dict) else tol
     if isolate and name in isolate:
         from .isolation import isolated_class
         return isolated_class(md)(name, path, md, cache=cache, sha256=component.sha256,
-                                  call_timeout=isolate[name])
-    kind = component.capabilities.kind
-    if kind in (FMI2_ME, FMI3_ME):
-        tol = integrator_tolerance
-        if isinstance(tol, dict):
-            tol = tol.get(name)
-        return _me(name, path, md, cache, component.sha256, tol)
+                                  call_timeout=isolate[name], **me)
+    if me:
+        return _me(name, path, md, cache, component.sha256, me["tolerance"])
     return CLASSES[kind](name, path, md, cache, component.sha256)

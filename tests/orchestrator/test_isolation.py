@@ -244,22 +244,24 @@ def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash, 
 
 
 def test_kinds_the_proxy_does_not_forward_are_refused_by_name():
-    """Model Exchange components cannot be isolated (yet): a clear refusal before anything is
-    loaded, naming the component and its kind; FMI 2.0 and 3.0 co-simulation pass."""
+    """FMI 2.0 and 3.0, co-simulation and Model Exchange, pass; an FMU of another version or
+    without either interface gets a clear refusal before anything is loaded, naming the
+    component and its version."""
     from types import SimpleNamespace
 
     from orchestrator import FMUError
     from orchestrator.isolation import check_isolatable
-    for version, cs, kind in (("3.0", None, "FMI 3.0 model exchange"),
-                              ("2.0", None, "FMI 2.0 model exchange")):
+    for version, cs, me in (("1.0", object(), None), ("2.0", None, None)):
         comp = SimpleNamespace(name="G", model_description=SimpleNamespace(
-            fmiVersion=version, coSimulation=cs))
+            fmiVersion=version, coSimulation=cs, modelExchange=me))
         with pytest.raises(FMUError, match=rf"component 'G' cannot be isolated: .*FMI 2\.0 "
-                                           rf"and 3\.0 co-simulation only, this is {kind}"):
+                                           rf"and 3\.0 co-simulation and Model Exchange only, "
+                                           rf"this is FMI {version}"):
             check_isolatable(comp)
     for version in ("2.0", "3.0"):
-        check_isolatable(SimpleNamespace(name="G", model_description=SimpleNamespace(
-            fmiVersion=version, coSimulation=object())))
+        for cs, me in ((object(), None), (None, object()), (object(), object())):
+            check_isolatable(SimpleNamespace(name="G", model_description=SimpleNamespace(
+                fmiVersion=version, coSimulation=cs, modelExchange=me)))
 
 
 def test_bad_isolation_annotation_names_file_and_component(tmp_path, osc, crash_fmu):

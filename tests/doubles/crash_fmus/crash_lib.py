@@ -1,8 +1,9 @@
 """The crashing C FMU of the isolation tests (``isocrash``) and a two-FMU system around it.
 
 Fixture ``crash_fmu``: ``tests/doubles/crash_fmus/isocrash`` compiled by the C test-double builder
-of ``tests/doubles/c_fmus/build.py`` (FMI 2.0 CS, linux64); ``crash_fmu3``: its FMI 3.0 twin
-``isocrash3`` (the same variables and faults). ``crash_system(folder, ...)``: the orchtest
+of ``tests/doubles/c_fmus/build.py`` (FMI 2.0 CS, linux64); ``crash_fmu_me``: the same source as an
+FMI 2.0 Model Exchange FMU (``isocrash_me``); ``crash_fmu3``: its FMI 3.0 twin ``isocrash3`` (the
+same variables and faults). ``crash_system(folder, ...)``: the orchtest
 oscillator A driving the crash FMU F (``F.u = A.x``), parameters in an .ssv.
 """
 from pathlib import Path
@@ -14,7 +15,7 @@ from orch_testlib import OSC_CONNECTORS, binding, connector, write_ssp
 HERE = Path(__file__).resolve().parent
 
 FAULTS = {"none": 0, "segv": 1, "abort": 2, "exit": 3, "hang": 4}
-WHERE = {"doStep": 0, "init": 1, "getReal": 2}
+WHERE = {"doStep": 0, "init": 1, "getReal": 2, "derivatives": 3}
 CONNECTORS = [connector("u", "input", unit="m"), connector("y", "output", unit="m")]
 
 
@@ -24,6 +25,14 @@ def crash_fmu(tmp_path_factory):
     from shared_build import shared_build
     return shared_build(tmp_path_factory, "crash_fmus",
                         lambda out: build_c_fmu(HERE / "isocrash", out))
+
+
+@pytest.fixture(scope="session")
+def crash_fmu_me(tmp_path_factory):
+    from c_fmus.build import build_c_fmu
+    from shared_build import shared_build
+    return shared_build(tmp_path_factory, "crash_fmus_me",
+                        lambda out: build_c_fmu(HERE / "isocrash_me", out))
 
 
 @pytest.fixture(scope="session")

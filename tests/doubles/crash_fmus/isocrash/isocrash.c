@@ -1,13 +1,18 @@
-/* Crashing FMU (FMI 2.0 co-simulation) for the isolation tests (tests/orchestrator/test_isolation.py).
+/* Crashing FMU (FMI 2.0, co-simulation and Model Exchange) for the isolation tests
+ * (tests/orchestrator/test_isolation.py). The co-simulation build (isocrash/modelDescription.xml)
+ * and the Model Exchange one (../isocrash_me, the same source) have the same variables and faults.
  *
- * y = (time at the end of the last step) + u. `fault` picks how the FMU dies, `where` in which call:
+ * Co-simulation: y = (time at the end of the last step) + u. Model Exchange: one state x, the
+ * FMU's time (x' = 1, x = start time initially), and y = x + u. `fault` picks how the FMU dies,
+ * `where` in which call:
  *   fault 1 segmentation fault (a write through a null pointer)   2 abort()
  *         3 exit(3)                                              4 endless loop (never returns)
  *   where 0 fmi2DoStep of the first step ending after fail_time
  *         1 fmi2ExitInitializationMode
- *         2 fmi2GetReal after that step
- * Its state (time, y, u) can be saved, restored and serialised, so the error-controlled master
- * can roll it back. fmi2Instantiate refuses a GUID other than MODEL_GUID (logged).
+ *         2 fmi2GetReal after that step (Model Exchange: once fmi2SetTime went past fail_time)
+ *         3 fmi2GetDerivatives at the first time after fail_time (Model Exchange)
+ * Its state (time, x, y, u) can be saved, restored and serialised, so the error-controlled
+ * master can roll it back. fmi2Instantiate refuses a GUID other than MODEL_GUID (logged).
  */
 #include <math.h>
 #include <stdarg.h>
@@ -17,9 +22,9 @@
 
 #include "fmi2Functions.h"
 
-enum { VR_U = 0, VR_Y, VR_FAIL_TIME, N_REAL };
+enum { VR_U = 0, VR_Y, VR_FAIL_TIME, VR_X, VR_DX, N_REAL };
 enum { VRI_FAULT = 0, VRI_WHERE, N_INT };
-enum { AT_DO_STEP = 0, AT_INIT = 1, AT_GET_REAL = 2 };
+enum { AT_DO_STEP = 0, AT_INIT = 1, AT_GET_REAL = 2, AT_DERIVATIVES = 3 };
 
 typedef struct {
     double r[N_REAL];
@@ -30,6 +35,7 @@ typedef struct {
     State s;
     int fault, where;
     int initialised, struck;
+    int me;                 /* instantiated for Model Exchange */
     fmi2CallbackFunctions cb;
     char name[128];
 } Instance;
@@ -69,7 +75,6 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
     Instance *c;
     (void)resources; (void)visible; (void)logging;
-    if (type != fmi2CoSimulation) return NULL;
     if (!guid || strcmp(guid, MODEL_GUID) != 0) {
         if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError",
                                          "GUID mismatch: this binary is " MODEL_GUID);
@@ -80,6 +85,8 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (cb) c->cb = *cb;
     snprintf(c->name, sizeof c->name, "%s", name ? name : "isocrash");
     c->s.r[VR_FAIL_TIME] = 1e300;
+    c->s.r[VR_DX] = 1.0;
+    c->me = type == fmi2ModelExchange;
     return c;
 }
 
@@ -89,6 +96,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
                                fmi2Boolean stopDef, fmi2Real stop) {
     (void)tolDef; (void)tol; (void)stopDef; (void)stop;
     ((Instance *)c)->s.time = start;
+    ((Instance *)c)->s.r[VR_X] = start;
     return fmi2OK;
 }
 
@@ -108,6 +116,7 @@ fmi2Status fmi2Reset(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Instance *c = (Instance *)comp;
     if (c->where == AT_GET_REAL && c->struck) strike(c, "fmi2GetReal");
+    if (c->me) c->s.r[VR_Y] = c->s.r[VR_X] + c->s.r[VR_U];
     for (size_t k = 0; k < n; k++) {
         if (vr[k] >= N_REAL) { logmsg(c, fmi2Error, "GetReal: bad vr %u", vr[k]); return fmi2Error; }
         v[k] = c->s.r[vr[k]];
@@ -118,7 +127,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Instance *c = (Instance *)comp;
     for (size_t k = 0; k < n; k++) {
-        if (vr[k] >= N_REAL || vr[k] == VR_Y) { logmsg(c, fmi2Error, "SetReal: vr %u not settable", vr[k]); return fmi2Error; }
+        if (vr[k] >= N_REAL || vr[k] == VR_Y || vr[k] == VR_DX) { logmsg(c, fmi2Error, "SetReal: vr %u not settable", vr[k]); return fmi2Error; }
         c->s.r[vr[k]] = v[k];
     }
     return fmi2OK;
@@ -245,5 +254,55 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     }
     c->s.time = t1;
     c->s.r[VR_Y] = t1 + c->s.r[VR_U];
+    return fmi2OK;
+}
+
+/* ---------------------------------------------------------------- Model Exchange */
+fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real t) {
+    Instance *c = (Instance *)comp;
+    c->s.time = t;
+    if (t > c->s.r[VR_FAIL_TIME] + 1e-12) c->struck = 1;
+    return fmi2OK;
+}
+fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx) {
+    Instance *c = (Instance *)comp;
+    if (nx != 1) { logmsg(c, fmi2Error, "SetContinuousStates: %zu states, not 1", nx); return fmi2Error; }
+    c->s.r[VR_X] = x[0];
+    return fmi2OK;
+}
+fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) {
+    Instance *c = (Instance *)comp;
+    if (nx != 1) { logmsg(c, fmi2Error, "GetContinuousStates: %zu states, not 1", nx); return fmi2Error; }
+    x[0] = c->s.r[VR_X];
+    return fmi2OK;
+}
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    (void)c;
+    for (size_t k = 0; k < nx; k++) x[k] = 1.0;
+    return fmi2OK;
+}
+fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t nx) {
+    Instance *c = (Instance *)comp;
+    if (nx != 1) { logmsg(c, fmi2Error, "GetDerivatives: %zu states, not 1", nx); return fmi2Error; }
+    if (c->where == AT_DERIVATIVES && c->struck) strike(c, "fmi2GetDerivatives");
+    dx[0] = c->s.r[VR_DX];
+    return fmi2OK;
+}
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz) {
+    (void)z;
+    return none(c, nz, "GetEventIndicators");
+}
+fmi2Status fmi2EnterEventMode(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    (void)c;
+    memset(info, 0, sizeof *info);
+    return fmi2OK;
+}
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetPrior, fmi2Boolean *enter,
+                                       fmi2Boolean *terminate) {
+    (void)c; (void)noSetPrior;
+    *enter = fmi2False;
+    *terminate = fmi2False;
     return fmi2OK;
 }
