@@ -17,6 +17,7 @@
 
 #include <stdatomic.h>
 #include <stdint.h>
+#include <stdlib.h>
 
 #include "fmi2Functions.h"
 #include "fmi3FunctionTypes.h"
@@ -157,6 +158,53 @@ static inline void iso_relax(void) {
 #elif defined(__aarch64__)
     __asm__ __volatile__("yield");
 #endif
+}
+
+/* Adaptive spin before sleeping: a waiter spins up to max_s for the peer's ring, and keeps
+ * doing so while that pays (the peer answers within the window, as on a machine with a core
+ * free for each side); each spin that ends without the ring makes it skip the next 1, 2, 4 ...
+ * (at most ISO_SPIN_SKIP_MAX) waits before it tries again, so on a loaded machine, where the
+ * peer is not running while one spins, it costs almost nothing. Fixed (no adaptation) when
+ * fixed is set; max_s 0 (one CPU) never spins. */
+#define ISO_SPIN_SKIP_MAX 4096u
+
+typedef struct {
+    double max_s;
+    int fixed;
+    uint32_t skip, backoff;
+} IsoSpin;
+
+static inline void iso_spin_init(IsoSpin *sp, double adaptive_s) {
+    const char *env = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
+    sp->fixed = env != NULL;
+    sp->max_s = env ? atof(env) * 1e-6 : sysconf(_SC_NPROCESSORS_ONLN) > 1 ? adaptive_s : 0.0;
+    sp->skip = 0;
+    sp->backoff = 1;
+}
+
+/* 1 once *bell differs from seen within the spin, else 0 (then sleep with iso_wait) */
+static inline int iso_spin(_Atomic uint32_t *bell, uint32_t seen, IsoSpin *sp) {
+    if (atomic_load(bell) != seen) return 1;
+    if (sp->max_s <= 0) return 0;
+    if (sp->skip) {
+        sp->skip--;
+        return 0;
+    }
+    double end = iso_now() + sp->max_s;
+    int k = 0;
+    while (atomic_load(bell) == seen) {
+        iso_relax();
+        if (++k % 64 == 0 && iso_now() > end) break;
+    }
+    if (atomic_load(bell) != seen) {
+        sp->backoff = 1;
+        return 1;
+    }
+    if (!sp->fixed) {
+        sp->skip = sp->backoff;
+        sp->backoff = sp->backoff < ISO_SPIN_SKIP_MAX ? 2 * sp->backoff : ISO_SPIN_SKIP_MAX;
+    }
+    return 0;
 }
 
 /* Wait until *bell differs from seen: spin for spin_s seconds, then sleep on the futex for at

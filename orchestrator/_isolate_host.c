@@ -31,14 +31,14 @@
 
 #include "_isolate.h"
 
-#define SPIN_S 0.0       /* no spin by default: on a loaded machine it only delays the peer */
+#define SPIN_S 30e-6     /* the adaptive spin's window (_isolate.h) */
 #define SLICE_S 0.5
 
 static Channel *ch;
 static pid_t parent;
 static pthread_mutex_t log_lock = PTHREAD_MUTEX_INITIALIZER;
 static uint32_t seen_to_host;
-static double spin_s = SPIN_S;
+static IsoSpin spin;
 
 #define FMI(name) static fmi2##name##TYPE *p_##name;
 FMI(Instantiate) FMI(FreeInstance) FMI(SetupExperiment) FMI(EnterInitializationMode)
@@ -65,8 +65,12 @@ static void load(void *lib) {
 }
 
 static void wait_proxy(void) {
+    if (iso_spin(&ch->to_host, seen_to_host, &spin)) {
+        seen_to_host = atomic_load(&ch->to_host);
+        return;
+    }
     for (;;) {
-        if (iso_wait(&ch->to_host, seen_to_host, &ch->host_sleeping, spin_s, SLICE_S)) break;
+        if (iso_wait(&ch->to_host, seen_to_host, &ch->host_sleeping, 0.0, SLICE_S)) break;
         if (getppid() != parent) _exit(0);          /* the master is gone */
     }
     seen_to_host = atomic_load(&ch->to_host);
@@ -325,8 +329,7 @@ int main(int argc, char **argv) {
     ch = mmap(NULL, sizeof(Channel), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
     if (ch == MAP_FAILED) return 3;
     close(fd);
-    const char *spin = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
-    if (spin) spin_s = atof(spin) * 1e-6;
+    iso_spin_init(&spin, SPIN_S);
     /* the library's own folder as working directory while it loads (as FMPy does: some FMU
      * binaries find their dependencies so) */
     char dir[4096];

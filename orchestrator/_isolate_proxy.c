@@ -35,7 +35,7 @@ extern char **environ;
 
 #define SLICE_S 0.02
 #define FREE_LIMIT_S 10.0
-#define SPIN_S 0.0       /* no spin by default: on a loaded machine it only delays the peer */
+#define SPIN_S 30e-6     /* the adaptive spin's window (_isolate.h) */
 
 enum { ALIVE = 0, EXITED = 1, SIGNALLED = 2, TIMED_OUT = 3, INTERRUPTED = 4 };
 
@@ -82,10 +82,18 @@ typedef struct {
     int dead;                /* ALIVE or how it ended */
     int code;                /* exit status or signal number */
     int dead_op;             /* the call the host was executing */
+    int dead_sent;           /* OP_DO_STEP if it died in a step collected by a later call */
     double time;             /* the FMU's simulation time (NaN before fmi2SetupExperiment) */
     double dead_time;        /* its time when the host died */
     uint32_t seq, seen;
-    double timeout, spin;
+    uint32_t posted;         /* sequence number of the request waiting for its answer */
+    double posted_at;        /* when it was posted (call timeout) */
+    int async_step;          /* fmi2DoStep returns once posted (isolate_async_step) */
+    int inflight;            /* such an fmi2DoStep has not been collected yet */
+    int step_failed;         /* the last collected one failed: its status was returned */
+    int settling;            /* collecting it now */
+    double timeout;
+    IsoSpin spin;
     fmi2CallbackFunctions cb;
     char name[256];
     int step_mode;           /* after fmi2ExitInitializationMode: SetReal deferred */
@@ -137,6 +145,29 @@ int isolate_failure(fmi2Component c, int *how, int *code, int *op, int *pid, dou
     *time = p->dead_time;
     return 0;
 }
+
+/* fmi2DoStep of this FMI 2.0 co-simulation instance returns as soon as it is posted (on != 0):
+ * the host steps while the master steps the other components; the next call collects the
+ * answer, and a failed step is that call's status (isolate_step_failed). -1 if not possible. */
+int isolate_async_step(fmi2Component c, int on) {
+    Proxy *p = c;
+    if (!p || p->version != 2 || p->me) return -1;
+    p->async_step = on != 0;
+    return 0;
+}
+
+/* OP_DO_STEP if the last failed status came from an fmi2DoStep collected by a later call (its
+ * time in *t), else -1 */
+int isolate_step_failed(fmi2Component c, double *t) {
+    Proxy *p = c;
+    if (!p || !p->step_failed) return -1;
+    *t = p->ch->d0;
+    return OP_DO_STEP;
+}
+
+/* OP_DO_STEP if the host died in an fmi2DoStep that a later call collected (the call to name
+ * as the one it was sent with), else -1 */
+int isolate_failure_sent(fmi2Component c) { return c ? ((Proxy *)c)->dead_sent : 0; }
 
 /* requests sent to the host so far (round trips; deferred sets and prefetched gets are none) */
 unsigned isolate_requests(fmi2Component c) { return c ? ((Proxy *)c)->seq : 0; }
@@ -190,6 +221,7 @@ static void reap(Proxy *p, int status) {
 
 static fmi2Status died(Proxy *p, int op) {
     int running = atomic_load(&p->ch->running);
+    p->dead_sent = p->settling ? OP_DO_STEP : -1;
     p->dead_op = running >= 0 ? running : op;
     /* the values read with fmi2DoStep are those at its end */
     p->dead_time = op == OP_DO_STEP && p->dead_op == OP_GET_REAL ? p->ch->d0 + p->ch->d1
@@ -212,25 +244,34 @@ static fmi2Status died(Proxy *p, int op) {
     return fmi2Fatal;
 }
 
-static fmi2Status call(Proxy *p, int op) {
+/* Post a request (its arguments in the channel) and ring the host */
+static void post(Proxy *p, int op) {
     Channel *ch = p->ch;
-    if (p->dead) return fmi2Fatal;
     ch->op = op;
-    uint32_t seq = ++p->seq;
-    atomic_store(&ch->req, seq);
+    p->posted = ++p->seq;
+    atomic_store(&ch->req, p->posted);
     iso_ring(&ch->to_host, &ch->host_sleeping);
+    p->posted_at = p->timeout > 0 || op == OP_FREE ? iso_now() : 0.0;
+}
+
+/* Wait for the answer to the posted request op (delivering the FMU's log messages meanwhile);
+ * its status, or fmi2Fatal when the host died, was killed after the call timeout or by an
+ * interrupt */
+static fmi2Status answer(Proxy *p, int op) {
+    Channel *ch = p->ch;
     /* freeing is bounded even without a call timeout: the run is over, its results written */
     double limit = p->timeout > 0 ? p->timeout : op == OP_FREE ? FREE_LIMIT_S : 0.0;
-    double start = limit > 0 ? iso_now() : 0.0;
+    int spun = iso_spin(&ch->to_proxy, p->seen, &p->spin);
     for (;;) {
-        if (iso_wait(&ch->to_proxy, p->seen, &ch->proxy_sleeping, p->spin, SLICE_S)) {
+        if (spun || iso_wait(&ch->to_proxy, p->seen, &ch->proxy_sleeping, 0.0, SLICE_S)) {
+            spun = 0;
             p->seen = atomic_load(&ch->to_proxy);
             if (atomic_load(&ch->log_pending)) {
                 deliver_log(p);
                 atomic_store(&ch->log_pending, 0);
                 iso_ring(&ch->to_host, &ch->host_sleeping);
             }
-            if (atomic_load(&ch->resp) == seq) break;
+            if (atomic_load(&ch->resp) == p->posted) break;
             continue;
         }
         int status;
@@ -245,7 +286,7 @@ static fmi2Status call(Proxy *p, int op) {
             p->code = interrupted;
             return died(p, op);
         }
-        if (limit > 0 && iso_now() - start > limit) {
+        if (limit > 0 && iso_now() - p->posted_at > limit) {
             kill(p->pid, SIGKILL);
             waitpid(p->pid, &status, 0);
             p->dead = TIMED_OUT;
@@ -261,6 +302,38 @@ static fmi2Status call(Proxy *p, int op) {
              iso_name(p->version, ch->failed_op), ch->status, iso_name(p->version, op));
     if (ch->status == fmi2Fatal) p->fatal = 1;
     return (fmi2Status)ch->status;
+}
+
+/* After an fmi2DoStep answered (st): the FMU's time, the prefetched Reals */
+static void step_done(Proxy *p, fmi2Status st) {
+    Channel *ch = p->ch;
+    if (st <= fmi2Warning) {
+        p->time = ch->d0 + ch->d1;
+        p->after_step = 1;
+        p->pf_valid = ch->npf && ch->pf_status >= 0 && ch->pf_status <= fmi2Warning;
+    }
+}
+
+/* Collect the answer of an fmi2DoStep posted without waiting (isolate_async_step). A failure
+ * is the status of the call that collects it; isolate_step_failed then says so. */
+static fmi2Status settle(Proxy *p) {
+    p->inflight = 0;
+    p->settling = 1;
+    fmi2Status st = answer(p, OP_DO_STEP);
+    p->settling = 0;
+    step_done(p, st);
+    p->step_failed = st > fmi2Warning;
+    return st;
+}
+
+static fmi2Status call(Proxy *p, int op) {
+    if (p->dead) return fmi2Fatal;
+    if (p->inflight) {
+        fmi2Status st = settle(p);
+        if (st > fmi2Warning) return st;
+    }
+    post(p, op);
+    return answer(p, op);
 }
 
 /* Any call but a get ends the validity of the prefetched Reals */
@@ -279,8 +352,11 @@ static int fits(Proxy *p, size_t bytes) {
 
 static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
 
+/* every call first collects an fmi2DoStep still in flight (and fails with it) */
 #define PROXY(c) Proxy *p = (Proxy *)(c); if (!p) return fmi2Error; \
-    if (p->dead) return fmi2Fatal
+    if (p->dead) return fmi2Fatal; \
+    if (p->inflight) { fmi2Status settled_ = settle(p); \
+                       if (settled_ > fmi2Warning) return settled_; }
 
 /* ---------------------------------------------------------------- FMI 2.0 */
 
@@ -344,9 +420,7 @@ static int start_host(Proxy *p, int version) {
     config.set = 0;
     p->timeout = config.timeout;
     p->time = p->dead_time = NAN;
-    p->spin = SPIN_S;
-    const char *spin = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
-    if (spin) p->spin = atof(spin) * 1e-6;
+    iso_spin_init(&p->spin, SPIN_S);
     watch_signals();
     if (spawn_host(p) != 0) {
         plog(p, fmi2Error, "cannot start the isolation host %s: %s", config.host,
@@ -398,6 +472,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
 void fmi2FreeInstance(fmi2Component c) {
     Proxy *p = c;
     if (!p) return;
+    if (p->inflight && !p->dead) settle(p);
     if (!p->dead) {
         if (!p->fatal) call(p, OP_FREE);
         if (!p->dead) {
@@ -589,12 +664,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     ch->d1 = h;
     ch->i0 = noSetPrior;
     p->time = t;
-    fmi2Status st = plain(p, OP_DO_STEP);
-    if (st <= fmi2Warning) {
-        p->time = t + h;
-        p->after_step = 1;
-        p->pf_valid = ch->npf && ch->pf_status >= 0 && ch->pf_status <= fmi2Warning;
+    if (p->async_step) {               /* the host steps while the master goes on */
+        p->pf_valid = 0;
+        p->after_step = 0;
+        p->step_failed = 0;
+        post(p, OP_DO_STEP);
+        p->inflight = 1;
+        return fmi2OK;
     }
+    fmi2Status st = plain(p, OP_DO_STEP);
+    step_done(p, st);
     return st;
 }
 

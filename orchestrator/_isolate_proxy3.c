@@ -13,7 +13,9 @@
 #include "fmi3Functions.h"
 
 #define PROXY3(i) Proxy *p = (Proxy *)(i); if (!p) return fmi3Error; \
-    if (p->dead) return fmi3Fatal
+    if (p->dead) return fmi3Fatal; \
+    if (p->inflight) { fmi2Status settled_ = settle(p); \
+                       if (settled_ > fmi2Warning) return (fmi3Status)settled_; }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 

@@ -376,12 +376,27 @@ class Master:
 
     def _build_plans(self, h):
         """Per phase: (G, stepping plan, snapshot copies, deferred Integer/Boolean reads,
-        rows to check). Built on the first step (the step sizes depend on h)."""
+        rows to check, deferred Real reads). Built on the first step (the step sizes depend
+        on h).
+
+        Jacobi: the components that can post their doStep without waiting for it (an isolated
+        FMU, :meth:`~orchestrator.isolation.IsolatedInstance.post_steps`) step first and
+        have their outputs read after the others stepped (the deferred Real reads), so that
+        their child process computes while the master steps the rest. Every input of a
+        Jacobi step comes from the previous communication point: the order changes no
+        value."""
         R, jacobi = self.R, self.jacobi
+        posting = set()
+        if jacobi:
+            for s in self.slots:
+                post = getattr(s.inst, "post_steps", None)
+                if post is not None:
+                    post()
+                    posting.add(s.index)
         phases = []
         for n in range(self.N0 + self.P):
             q = (n + 1) % R
-            plan, copies, zget, checks = [], [], [], [(self.rows[q], h)]
+            plan, copies, zget, checks, yget = [], [], [], [(self.rows[q], h)], []
             for ci in self.order:
                 s = self.slots[ci]
                 m = s.step_multiple
@@ -400,17 +415,25 @@ class Master:
                         zget.append(s)          # Jacobi: read after every FMU has stepped
                     G = None if jacobi else self.G[n][s.uoff:s.uoff + s.u_n]
                     inst = s.inst
-                    plan.append((inst, inst.component, inst.c_set_real, inst.c_do_step,
-                                 inst.c_get_real,
-                                 s.u_vr, s.u_n, s.u_buf, s.u_view, G, s.y_vr, s.y_n, ybuf,
-                                 m * h, s.other, z_now, s))
+                    late = s.index in posting
+                    entry = (inst, inst.component, inst.c_set_real, inst.c_do_step,
+                             inst.c_get_real, s.u_vr, s.u_n, s.u_buf, s.u_view, G, s.y_vr,
+                             0 if late else s.y_n, ybuf, m * h, s.other, z_now, s)
+                    if late:
+                        plan.insert(sum(e[-1].index in posting for e in plan), entry)
+                        if s.y_n:
+                            yget.append((inst, inst.component, inst.c_get_real, s.y_vr,
+                                         s.y_n, ybuf, m * h, s))
+                    else:
+                        plan.append(entry)
                 if s.slow:
                     published = (n + 1) % m == 0   # base time reaches its communication point
                     if s.y_n and (published or R > 1):
                         copies.append((s.snap_views[q], s.ring[((n + 1) // m) % s.R_c]))
                     if published and (s.ig_n or s.bg_n):
                         zget.append(s)
-            phases.append((self.G[n], tuple(plan), tuple(copies), tuple(zget), tuple(checks)))
+            phases.append((self.G[n], tuple(plan), tuple(copies), tuple(zget), tuple(checks),
+                           tuple(yget)))
         self._phases = phases
         self._h = h
 
@@ -493,8 +516,8 @@ class Master:
         if h != self._h:
             self._build_plans(h)
         N0 = self.N0
-        G, plan, copies, zget, checks = self._phases[n if n < N0 else
-                                                     N0 + (n - N0) % self.P]
+        G, plan, copies, zget, checks, yget = self._phases[n if n < N0 else
+                                                           N0 + (n - N0) % self.P]
         Hflat = self.Hflat
         jacobi = self.jacobi
         if first:
@@ -520,6 +543,10 @@ class Master:
                     inst.raise_status("fmi2GetReal", st, t + hc)
             if z_now:
                 self._get_z(s, t + hc)
+        for inst, c, get_real, y_vr, y_n, ybuf, hc, _ in yget:   # posted steps' outputs
+            st = get_real(c, y_vr, y_n, ybuf)
+            if st > 1:
+                inst.raise_status("fmi2GetReal", st, t + hc)
         for dst, src in copies:          # slow FMUs: current sample into the snapshot row
             _copyto(dst, src)
         for s in zget:

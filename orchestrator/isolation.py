@@ -152,6 +152,12 @@ def build():
     lib.isolate_failure.restype = ctypes.c_int
     lib.isolate_requests.argtypes = [ctypes.c_void_p]
     lib.isolate_requests.restype = ctypes.c_uint
+    lib.isolate_async_step.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    lib.isolate_async_step.restype = ctypes.c_int
+    lib.isolate_step_failed.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
+    lib.isolate_step_failed.restype = ctypes.c_int
+    lib.isolate_failure_sent.argtypes = [ctypes.c_void_p]
+    lib.isolate_failure_sent.restype = ctypes.c_int
     for name in ("isolate_op_name", "isolate_op_name3"):
         getattr(lib, name).argtypes = [ctypes.c_int]
         getattr(lib, name).restype = ctypes.c_char_p
@@ -300,10 +306,19 @@ class _Isolated:
         return _STATE["lib"].isolate_op_name(op).decode()
 
     def raise_status(self, fname, status, time=None):
+        lib = _STATE["lib"]
         info = self.failure() if status == 4 else None
         if info is None:
+            step_t = ctypes.c_double()
+            op = lib.isolate_step_failed(self.component, ctypes.byref(step_t)) \
+                if self.instantiated else -1
+            if op >= 0:   # a step posted without waiting failed: the call after it said so
+                fname, time = self._op_name(op), step_t.value
             return super().raise_status(fname, status, time)
         how, code, call, t, pid = info
+        sent = lib.isolate_failure_sent(self.component)
+        if sent >= 0:     # it died in a step posted without waiting, collected by fname
+            fname = self._op_name(sent)
         self.failed_status = "fatal"
         if t is None:
             t = self.time if time is None else time
@@ -355,6 +370,17 @@ class IsolatedInstance(_Isolated, FMUInstance):
     """An isolated FMI 2.0 co-simulation component: the in-process
     :class:`~orchestrator.fmu_instance.FMUInstance` with the proxy loaded in place of the
     FMU's binary."""
+
+    def post_steps(self):
+        """From now on ``fmi2DoStep`` returns as soon as it is posted: the child steps while
+        the master steps the other components, and the next call (the master's fmi2GetReal
+        of the outputs, after the others) collects the answer; a failed step is reported by
+        that call as the step's failure (:meth:`raise_status`). For a master that calls
+        nothing of this component between its doStep and its outputs but other components
+        (the Jacobi plans, ``Master._build_plans``). ``ORCHESTRATOR_ISOLATE_POST_STEPS=0``
+        keeps every step waited for (to measure the difference)."""
+        if self.instantiated and os.environ.get("ORCHESTRATOR_ISOLATE_POST_STEPS") != "0":
+            _STATE["lib"].isolate_async_step(self.component, 1)
 
     def _slave(self, md):
         self.real_library = self._real_library(md)

@@ -302,7 +302,7 @@ class _Compiler:
         self.keep.append(a)
         return a.ctypes.data
 
-    def phase(self, G, plan, copies, zget, checks):
+    def phase(self, G, plan, copies, zget, checks, yget=()):
         m, code = self.m, self.code
         start = len(code)
         rp = self.gains(G)
@@ -335,6 +335,9 @@ class _Compiler:
                     code += [OP_POISON, _addr(ybuf), y_n, self.err("resume", i + 1)]
             if z_now:
                 self.get_z(s, hc)
+        for _, _, _, y_vr, y_n, ybuf, hc, s in yget:     # outputs of steps posted first
+            code += [OP_GET_REAL, s.index, _addr(y_vr), y_n, _addr(ybuf),
+                     self.err("fmi", s.index, "fmi2GetReal", hc)]
         for dst, src in copies:
             code += [OP_COPY, _addr(dst), _addr(src), len(dst)]
         for s in zget:

@@ -27,6 +27,7 @@ from orch_testlib import fmus, write_ssp  # noqa: F401 (fixture)
 from orchestrator import ComponentCrashError, SimulationError, simulate
 from orchestrator.cli import EXIT_CODES
 from orchestrator.isolation import ANNOTATION_TYPE
+from reltest_lib import fault_system, rel_fault_fmu  # noqa: F401 (fixture)
 
 PY = sys.executable
 H = 0.1
@@ -440,3 +441,26 @@ def test_serialised_state_round_trips_through_the_child(crash):
         inst.free_state(back)
     finally:
         inst.close()
+
+
+@pytest.mark.parametrize("mode", ["discard", "error", "fatal", "nan", "get_error",
+                                  "init_error"])
+def test_fmu_status_faults_isolated_are_reported_as_in_process(tmp_path, osc, rel_fault_fmu,
+                                                               mode):
+    """An FMU that returns discard/error/fatal (or NaN) gives the in-process error, word for
+    word, when isolated: the doStep the proxy posts without waiting (Jacobi) reports its
+    status through the fmi2GetReal that collects it, and the master names fmi2DoStep and the
+    step's start time as in-process (the reliability double, tests/doubles/rel_fmus)."""
+    from orchestrator import OrchestratorError
+    ssp = fault_system(tmp_path / "s", rel_fault_fmu, osc, mode)
+    got = []
+    for iso in (None, ["F"]):
+        with pytest.raises(OrchestratorError) as info:
+            simulate(ssp, stop_time=1.0, step=H, progress=False, isolate=iso)
+        got.append(info.value)
+    a, b = got
+    assert type(a) is type(b) and str(a) == str(b)
+    assert (a.component, a.status, a.time) == (b.component, b.status, b.time)
+    assert a.result.data.tobytes() == b.result.data.tobytes()
+    assert b.result.manifest["settings"]["isolated"] == {"F": None}
+
