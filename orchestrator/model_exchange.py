@@ -105,6 +105,7 @@ class ModelExchangeInstance(fi.FMUInstance):
         self.instantiated = False
         self.failed_status = None
         self.terminated_at = None
+        self.breadcrumbs = None     # the run's orchestrator.breadcrumbs.Breadcrumbs
         self._cache = self._tmp = None
         self.fmi3 = md.fmiVersion.startswith("3")
         me = md.modelExchange
@@ -207,6 +208,8 @@ class ModelExchangeInstance(fi.FMUInstance):
     def _call(self, fname, *args):
         """Call an FMI function by its FMI 2.0 name (the FMI 3.0 one for an FMI 3.0 FMU)."""
         name = self._name(fname)
+        if self.breadcrumbs is not None:
+            self.breadcrumbs.call(self.name, name, self.time)
         status = self.fmu._functions[name](self.component, *args)
         if status > 1:
             self.raise_status(name, status)
@@ -418,6 +421,9 @@ class ModelExchangeInstance(fi.FMUInstance):
             return
         self.time = t
         t_end = t + h
+        if self.breadcrumbs is not None:     # one mark per step: not one per CVode callback
+            calls = f"{self._ename('SetTime')}, {self._ename('Derivatives')}, ..."
+            self.breadcrumbs.call(self.name, f"the integration of its states ({calls})", t)
         eps = 1e-13 * max(1.0, abs(t_end))
         if self.nz:                  # new inputs may have moved an indicator across zero
             z = self._indicators(t)

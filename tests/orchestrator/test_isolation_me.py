@@ -216,3 +216,48 @@ def test_native_twin_through_me_isolated_gives_the_in_process_bits(native_fmus,
     b, nb = _run_quarter_car(IsolatedModelExchangeInstance, fmu)
     assert a.shape == b.shape and a.tobytes() == b.tobytes()
     assert na == nb >= 2                          # lift-off and landing
+
+
+def test_in_process_me_crash_is_named_by_the_breadcrumbs(tmp_path, osc, crash_fmu_me):
+    """Not isolated, a segfault in fmi2GetDerivatives takes the process down (as a
+    co-simulation FMU's does: tests/orchestrator/test_inproc_crash.py, where the rows flushed
+    before it are checked); the breadcrumbs name the component, its integration and the
+    step."""
+    from orchestrator import breadcrumbs
+    ssp = crash_system(tmp_path / "sys", crash_fmu_me, osc, fault="segv", where="derivatives")
+    out, crumbs = tmp_path / "out", tmp_path / "crumbs"
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssp), "--step", str(H),
+                        "--stop-time", "1", "--out", str(out), "--quiet", "--breadcrumbs",
+                        str(crumbs)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == -11, p.stderr                        # SIGSEGV
+    where = breadcrumbs.describe(breadcrumbs.read(crumbs))
+    assert where == ("in the integration of its states (fmi2SetTime, fmi2GetDerivatives, ...) "
+                     "of component 'F' at t=0.5 (stepping)"), where
+
+
+def test_sigterm_ends_an_in_process_me_hang_with_its_results(tmp_path, osc, crash_fmu_me):
+    """Not isolated, an endless loop in fmi2GetDerivatives: SIGTERM ends the run (exit 130)
+    with the rows before the hang and a message naming the component and the step."""
+    import signal
+    import time
+    ssp = crash_system(tmp_path / "sys", crash_fmu_me, osc, fault="hang", where="derivatives")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", str(ssp), "--step",
+                             str(H), "--stop-time", "1", "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "manifest.json").is_file() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)                        # well inside the endless loop by now
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == EXIT_CODES["SimulationInterrupted"], err
+    assert ("in the integration of its states (fmi2SetTime, fmi2GetDerivatives, ...) of "
+            "component 'F' at t=0.5") in err, err
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "interrupted" and man["last_good_time"] == pytest.approx(0.5)
+    assert len(_rows(out)[1]) == 6
