@@ -17,6 +17,7 @@
 
 #include <stdatomic.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 
 #include "fmi2Functions.h"
@@ -166,13 +167,25 @@ static inline void iso_relax(void) {
  * (at most ISO_SPIN_SKIP_MAX) waits before it tries again, so on a loaded machine, where the
  * peer is not running while one spins, it costs almost nothing. Fixed (no adaptation) when
  * fixed is set; max_s 0 (one CPU) never spins. */
-#define ISO_SPIN_SKIP_MAX 4096u
+#define ISO_SPIN_SKIP_MAX 256u
 
 typedef struct {
     double max_s;
     int fixed;
     uint32_t skip, backoff;
+    /* waits: rung before the spin, during it, not within it, spin skipped */
+    unsigned long ready, ok, fail, skipped;
 } IsoSpin;
+#define ISO_STAT(sp, f) ((sp)->f++)
+
+/* ORCHESTRATOR_ISOLATE_STATS=1: each side prints its waits to stderr when the instance is
+ * freed (to see on a given machine whether the spin pays) */
+static inline void iso_spin_report(const IsoSpin *sp, const char *side) {
+    if (getenv("ORCHESTRATOR_ISOLATE_STATS"))
+        fprintf(stderr, "isolation %s waits: %lu answered at once, %lu within the %.0f us spin, "
+                "%lu after it, %lu without spinning\n", side, sp->ready, sp->ok,
+                sp->max_s * 1e6, sp->fail, sp->skipped);
+}
 
 static inline void iso_spin_init(IsoSpin *sp, double adaptive_s) {
     const char *env = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
@@ -184,10 +197,11 @@ static inline void iso_spin_init(IsoSpin *sp, double adaptive_s) {
 
 /* 1 once *bell differs from seen within the spin, else 0 (then sleep with iso_wait) */
 static inline int iso_spin(_Atomic uint32_t *bell, uint32_t seen, IsoSpin *sp) {
-    if (atomic_load(bell) != seen) return 1;
+    if (atomic_load(bell) != seen) { ISO_STAT(sp, ready); return 1; }
     if (sp->max_s <= 0) return 0;
     if (sp->skip) {
         sp->skip--;
+        ISO_STAT(sp, skipped);
         return 0;
     }
     double end = iso_now() + sp->max_s;
@@ -198,8 +212,10 @@ static inline int iso_spin(_Atomic uint32_t *bell, uint32_t seen, IsoSpin *sp) {
     }
     if (atomic_load(bell) != seen) {
         sp->backoff = 1;
+        ISO_STAT(sp, ok);
         return 1;
     }
+    ISO_STAT(sp, fail);
     if (!sp->fixed) {
         sp->skip = sp->backoff;
         sp->backoff = sp->backoff < ISO_SPIN_SKIP_MAX ? 2 * sp->backoff : ISO_SPIN_SKIP_MAX;

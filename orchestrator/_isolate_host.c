@@ -31,7 +31,7 @@
 
 #include "_isolate.h"
 
-#define SPIN_S 30e-6     /* the adaptive spin's window (_isolate.h) */
+#define SPIN_S 20e-6     /* the adaptive spin's window (_isolate.h) */
 #define SLICE_S 0.5
 
 static Channel *ch;
@@ -371,6 +371,7 @@ int main(int argc, char **argv) {
         done = req;
         atomic_store(&ch->resp, req);
         iso_ring(&ch->to_proxy, &ch->proxy_sleeping);
+        if (op == OP_FREE) iso_spin_report(&spin, "host");
         if (op == OP_FREE) return 0;
     }
 }

@@ -35,7 +35,7 @@ extern char **environ;
 
 #define SLICE_S 0.02
 #define FREE_LIMIT_S 10.0
-#define SPIN_S 30e-6     /* the adaptive spin's window (_isolate.h) */
+#define SPIN_S 20e-6     /* the adaptive spin's window (_isolate.h) */
 
 enum { ALIVE = 0, EXITED = 1, SIGNALLED = 2, TIMED_OUT = 3, INTERRUPTED = 4 };
 
@@ -472,6 +472,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
 void fmi2FreeInstance(fmi2Component c) {
     Proxy *p = c;
     if (!p) return;
+    iso_spin_report(&p->spin, "proxy");
     if (p->inflight && !p->dead) settle(p);
     if (!p->dead) {
         if (!p->fatal) call(p, OP_FREE);

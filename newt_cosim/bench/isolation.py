@@ -7,8 +7,9 @@ isolated run (``isolate=[COMPONENT]``), the side that goes first alternating bet
 a host whose load moves moves both sides of a pair. Printed: per side the median wall time with
 its spread (min-max over rounds) and the real-time factor (simulated / wall, median and best);
 the isolation cost per macro step (isolated minus in-process wall over the number of steps,
-median and spread over the pairs); the round trips to the child per macro step; the load
-average before and after.
+median and spread over the pairs), in wall time and in CPU time of both processes (the
+master and its isolation host; on a loaded machine the CPU time is the steadier figure); the
+round trips to the child per macro step; the load average before and after.
 
 ``--baseline DIR`` (a checkout of other code, put first on ``PYTHONPATH``) times the same two
 sides with that code as well, in the same rounds, so the change of the isolated cost is paired
@@ -30,7 +31,8 @@ import tempfile
 
 from newt_cosim.paths import build_dir
 
-# one run in a fresh process: prints {"wall": s, "steps": n, "requests": n or null}
+# one run in a fresh process: prints {"wall": s, "cpu": s of this process and its reaped
+# children (the isolation host), "steps": n, "requests": n or null}
 _CHILD = r"""
 import json, sys, time
 from orchestrator import simulate
@@ -44,12 +46,16 @@ if iso:
         counted[self.name] = self.requests()
         return close(self, *a, **k)
     isolation.IsolatedInstance.close = counting_close
-t = time.perf_counter()
+import resource
+def cpu():
+    return sum(getattr(resource.getrusage(who), f) for who in
+               (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN) for f in ("ru_utime", "ru_stime"))
+c0, t = cpu(), time.perf_counter()
 r = simulate(ssp, stop_time=stop, step=1e-3, progress=False,
              record=["QuarterCar.y_v", "QuarterCar.wheel_travel"], isolate=iso)
-wall = time.perf_counter() - t
+wall, c1 = time.perf_counter() - t, cpu()
 assert r.status == "ok", r.status
-print(json.dumps({"wall": wall, "steps": len(r.time) - 1,
+print(json.dumps({"wall": wall, "cpu": c1 - c0, "steps": len(r.time) - 1,
                   "requests": counted.get(comp)}))
 """
 
@@ -103,8 +109,8 @@ def main(argv=None) -> int:
     load1 = os.getloadavg()
     print()
     print("| code | run | wall ms, median (min-max) | real-time factor, median / best |"
-          " round trips per step |")
-    print("| --- | --- | --- | --- | --- |")
+          " CPU ms (both processes) | round trips per step |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for who, _, iso in sides:
         rs = runs[who, iso]
         walls = [1e3 * x["wall"] for x in rs]
@@ -112,14 +118,16 @@ def main(argv=None) -> int:
         req = rs[0]["requests"]
         trips = f"{req / rs[0]['steps']:.2f}" if req else "-"
         print(f"| {who} | {'isolated' if iso else 'in-process'} | {_spread(walls)} | "
-              f"{statistics.median(rtf):.0f}x / {max(rtf):.0f}x | {trips} |")
+              f"{statistics.median(rtf):.0f}x / {max(rtf):.0f}x | "
+              f"{_spread([1e3 * x['cpu'] for x in rs])} | {trips} |")
     print()
     for who, _, _ in sides[::2]:
         steps = runs[who, False][0]["steps"]
-        cost = [1e6 * (b["wall"] - a["wall"]) / steps
-                for a, b in zip(runs[who, False], runs[who, True], strict=True)]
-        print(f"{who}: isolation cost per macro step (isolated - in-process, per pair) "
-              f"{_spread(cost, '{:.1f}')} us")
+        for what in ("wall", "cpu"):
+            cost = [1e6 * (b[what] - a[what]) / steps
+                    for a, b in zip(runs[who, False], runs[who, True], strict=True)]
+            print(f"{who}: isolation cost per macro step, {what} (isolated - in-process, per "
+                  f"pair) {_spread(cost, '{:.1f}')} us")
     print(f"load average before {load0[0]:.2f}, after {load1[0]:.2f} "
           f"(5 min {load1[1]:.2f}, 15 min {load1[2]:.2f}); {os.cpu_count()} CPUs")
     if args.json:
