@@ -1,9 +1,11 @@
 """The in-process crash double and its test system.
 
 ``crash_fmu`` (fixture): ``tests/doubles/inproc_crash/crash_fmu`` compiled by the C
-test-double builder (FMI 2.0 CS, linux64). ``crash_system`` puts it into a loop of two
-instances, ``A`` (healthy) and ``F`` (the fault): ``F.u = A.y``, ``A.u = F.y``, so that every
-recorded row obeys ``y(t_n) = t_n + 0.5 u(t_(n-1))`` (Jacobi), which the tests check.
+test-double builder (FMI 2.0 CS, linux64): the source of the isolation tests' crash double
+(``tests/doubles/crash_fmus/isocrash/isocrash.c``) with y = t + 0.5 u. ``crash_system`` puts it
+into a loop of two instances, ``A`` (healthy) and ``F`` (the fault): ``F.u = A.y``,
+``A.u = F.y``, so that every recorded row obeys ``y(t_n) = t_n + 0.5 u(t_(n-1))`` (Jacobi),
+which the tests check.
 """
 from pathlib import Path
 
@@ -13,7 +15,7 @@ from orch_testlib import binding, connector, write_ssp
 
 HERE = Path(__file__).resolve().parent
 MODES = {"none": 0, "segfault": 1, "abort": 2, "exit": 3, "hang": 4}
-WHERE = {"fmi2DoStep": 1, "fmi2ExitInitializationMode": 2, "fmi2GetReal": 3}
+WHERE = {"fmi2DoStep": 0, "fmi2ExitInitializationMode": 1, "fmi2GetReal": 2}
 CONNECTORS = [connector("u", "input", unit="m"), connector("y", "output", unit="m")]
 
 

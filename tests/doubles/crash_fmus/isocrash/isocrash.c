@@ -1,28 +1,42 @@
-/* Crashing FMU (FMI 2.0, co-simulation and Model Exchange) for the isolation tests
- * (tests/orchestrator/test_isolation.py). The co-simulation build (isocrash/modelDescription.xml)
- * and the Model Exchange one (../isocrash_me, the same source) have the same variables and faults.
+/* The crash double (FMI 2.0, co-simulation and Model Exchange): an FMU that takes its host down
+ * or never returns, as a foreign binary may. One source, three builds:
+ *   isocrash (co-simulation) and ../isocrash_me (Model Exchange) of the isolation tests
+ *   (tests/orchestrator/test_isolation.py, test_isolation_me.py), and
+ *   ../../inproc_crash/crash_fmu (co-simulation, U_GAIN 0.5) of the in-process fault and study
+ *   crash tests (tests/orchestrator/test_inproc_crash.py, tests/study/test_study_crash.py).
  *
- * Co-simulation: y = (time at the end of the last step) + u. Model Exchange: one state x, the
- * FMU's time (x' = 1, x = start time initially), and y = x + u. `fault` picks how the FMU dies,
- * `where` in which call:
+ * Co-simulation: y = (time at the end of the last step) + U_GAIN u. Model Exchange: one state x,
+ * the FMU's time (x' = 1, x = start time initially), and y = x + U_GAIN u. `fault` (also named
+ * `mode`) picks how the FMU dies, `where` in which call, `fail_time` when:
  *   fault 1 segmentation fault (a write through a null pointer)   2 abort()
- *         3 exit(3)                                              4 endless loop (never returns)
+ *         3 exit(3)                              4 hang (sleeps in a loop, never returns)
  *   where 0 fmi2DoStep of the first step ending after fail_time
- *         1 fmi2ExitInitializationMode
- *         2 fmi2GetReal after that step (Model Exchange: once fmi2SetTime went past fail_time)
- *         3 fmi2GetDerivatives at the first time after fail_time (Model Exchange)
- * Its state (time, x, y, u) can be saved, restored and serialised, so the error-controlled
- * master can roll it back. fmi2Instantiate refuses a GUID other than MODEL_GUID (logged).
+ *         1 fmi2ExitInitializationMode (fail_time not used)
+ *         2 fmi2GetReal once the FMU's time is past fail_time (after that step; Model
+ *           Exchange: once fmi2SetTime went past it)
+ *         3 fmi2GetDerivatives at the first time past fail_time (Model Exchange)
+ * A hang keeps no core busy; signals do not end it. Before striking the FMU logs what it is about
+ * to do, and appends a line to the file $CRASH_FMU_STRIKES if that is set (tests count the
+ * attempts: a crashing run must not be retried). `delay` sleeps that long (wall clock) in every
+ * fmi2DoStep, so that a run lasts long enough for its results to be flushed before the fault.
+ * Its state (time, x, y, u, ...) can be saved, restored and serialised (when the model
+ * description says so), so the error-controlled master can roll it back. fmi2Instantiate
+ * refuses a GUID other than MODEL_GUID (logged).
  */
-#include <math.h>
+#define _POSIX_C_SOURCE 199309L
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "fmi2Functions.h"
 
-enum { VR_U = 0, VR_Y, VR_FAIL_TIME, VR_X, VR_DX, N_REAL };
+#ifndef U_GAIN
+#define U_GAIN 1.0
+#endif
+
+enum { VR_U = 0, VR_Y, VR_FAIL_TIME, VR_DELAY, VR_X, VR_DX, N_REAL };
 enum { VRI_FAULT = 0, VRI_WHERE, N_INT };
 enum { AT_DO_STEP = 0, AT_INIT = 1, AT_GET_REAL = 2, AT_DERIVATIVES = 3 };
 
@@ -34,7 +48,7 @@ typedef struct {
 typedef struct {
     State s;
     int fault, where;
-    int initialised, struck;
+    int initialised;
     int me;                 /* instantiated for Model Exchange */
     fmi2CallbackFunctions cb;
     char name[128];
@@ -52,13 +66,26 @@ static void logmsg(Instance *c, fmi2Status st, const char *fmt, ...) {
 
 static volatile int *volatile nowhere = NULL;
 
-static void strike(Instance *c, const char *call) {
+static void strike(Instance *c, int where, const char *call) {
+    if (c->where != where || c->fault == 0) return;
     logmsg(c, fmi2OK, "%s: fault %d strikes in %s at t=%g", c->name, c->fault, call, c->s.time);
+    const char *strikes = getenv("CRASH_FMU_STRIKES");
+    if (strikes) {
+        FILE *f = fopen(strikes, "a");
+        if (f) {
+            fprintf(f, "%s mode %d in %s at t=%g\n", c->name, c->fault, call, c->s.time);
+            fclose(f);
+        }
+    }
     switch (c->fault) {
     case 1: *nowhere = 1; break;
     case 2: abort();
     case 3: exit(3);
-    case 4: for (volatile unsigned long k = 0;; k++) { } /* never returns */
+    case 4:
+        for (;;) {
+            struct timespec ts = {1, 0};
+            nanosleep(&ts, NULL);
+        }
     default: break;
     }
 }
@@ -69,6 +96,16 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
     (void)c; (void)on; (void)n; (void)cat;
     return fmi2OK;
+}
+
+/* the state right after fmi2Instantiate, which fmi2Reset restores */
+static void start_values(Instance *c) {
+    memset(&c->s, 0, sizeof c->s);
+    c->s.r[VR_FAIL_TIME] = 1e300;
+    c->s.r[VR_DX] = 1.0;
+    c->fault = 0;
+    c->where = AT_DO_STEP;
+    c->initialised = 0;
 }
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
@@ -83,10 +120,9 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     c = (Instance *)calloc(1, sizeof(Instance));
     if (!c) return NULL;
     if (cb) c->cb = *cb;
-    snprintf(c->name, sizeof c->name, "%s", name ? name : "isocrash");
-    c->s.r[VR_FAIL_TIME] = 1e300;
-    c->s.r[VR_DX] = 1.0;
+    snprintf(c->name, sizeof c->name, "%s", name ? name : "crash");
     c->me = type == fmi2ModelExchange;
+    start_values(c);
     return c;
 }
 
@@ -104,19 +140,20 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    c->s.r[VR_Y] = c->s.time + c->s.r[VR_U];
+    strike(c, AT_INIT, "fmi2ExitInitializationMode");
+    c->s.r[VR_Y] = c->s.time + U_GAIN * c->s.r[VR_U];
     c->initialised = 1;
-    if (c->where == AT_INIT) strike(c, "fmi2ExitInitializationMode");
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
-fmi2Status fmi2Reset(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { start_values((Instance *)c); return fmi2OK; }
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Instance *c = (Instance *)comp;
-    if (c->where == AT_GET_REAL && c->struck) strike(c, "fmi2GetReal");
-    if (c->me) c->s.r[VR_Y] = c->s.r[VR_X] + c->s.r[VR_U];
+    if (c->initialised && c->s.time > c->s.r[VR_FAIL_TIME] + 1e-12)
+        strike(c, AT_GET_REAL, "fmi2GetReal");
+    if (c->me) c->s.r[VR_Y] = c->s.r[VR_X] + U_GAIN * c->s.r[VR_U];
     for (size_t k = 0; k < n; k++) {
         if (vr[k] >= N_REAL) { logmsg(c, fmi2Error, "GetReal: bad vr %u", vr[k]); return fmi2Error; }
         v[k] = c->s.r[vr[k]];
@@ -248,20 +285,21 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     double t1 = t + h;
     (void)noSetPrior;
     if (!c->initialised) { logmsg(c, fmi2Error, "fmi2DoStep before fmi2ExitInitializationMode"); return fmi2Error; }
-    if (t1 > c->s.r[VR_FAIL_TIME] + 1e-12) {
-        c->struck = 1;
-        if (c->where == AT_DO_STEP) strike(c, "fmi2DoStep");
+    if (c->s.r[VR_DELAY] > 0) {
+        struct timespec ts;
+        ts.tv_sec = (time_t)c->s.r[VR_DELAY];
+        ts.tv_nsec = (long)((c->s.r[VR_DELAY] - (double)ts.tv_sec) * 1e9);
+        nanosleep(&ts, NULL);
     }
+    if (t1 > c->s.r[VR_FAIL_TIME] + 1e-12) strike(c, AT_DO_STEP, "fmi2DoStep");
     c->s.time = t1;
-    c->s.r[VR_Y] = t1 + c->s.r[VR_U];
+    c->s.r[VR_Y] = t1 + U_GAIN * c->s.r[VR_U];
     return fmi2OK;
 }
 
 /* ---------------------------------------------------------------- Model Exchange */
 fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real t) {
-    Instance *c = (Instance *)comp;
-    c->s.time = t;
-    if (t > c->s.r[VR_FAIL_TIME] + 1e-12) c->struck = 1;
+    ((Instance *)comp)->s.time = t;
     return fmi2OK;
 }
 fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx) {
@@ -284,7 +322,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size
 fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t nx) {
     Instance *c = (Instance *)comp;
     if (nx != 1) { logmsg(c, fmi2Error, "GetDerivatives: %zu states, not 1", nx); return fmi2Error; }
-    if (c->where == AT_DERIVATIVES && c->struck) strike(c, "fmi2GetDerivatives");
+    if (c->s.time > c->s.r[VR_FAIL_TIME] + 1e-12) strike(c, AT_DERIVATIVES, "fmi2GetDerivatives");
     dx[0] = c->s.r[VR_DX];
     return fmi2OK;
 }

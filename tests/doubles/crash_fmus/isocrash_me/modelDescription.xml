@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Crashing test FMU of the isolation tests, its Model Exchange build (the C source is
-     ../isocrash/isocrash.c, shared with the co-simulation build). fault (Integer parameter)
+<!-- The crash double's Model Exchange build for the isolation tests (the C source is
+     ../isocrash/isocrash.c, shared with the co-simulation builds). fault (Integer parameter)
      picks how it dies, where in which call, fail_time when. -->
 <fmiModelDescription fmiVersion="2.0" modelName="isocrash" guid="{5d0c7e93-2b41-4f6a-8c3d-91e4a7b0f258}"
   description="FMI 2.0 ME crash injection: segfault, abort, exit, endless loop in GetDerivatives, initialisation or GetReal"
@@ -21,12 +21,12 @@
       <Real unit="m"/></ScalarVariable>
     <!-- 3 --><ScalarVariable name="fail_time" valueReference="2" causality="parameter" variability="fixed" initial="exact" description="GetDerivatives and GetReal faults strike once the time is past this">
       <Real unit="s" start="1e300"/></ScalarVariable>
-    <!-- 4 --><ScalarVariable name="x" valueReference="3" causality="local" variability="continuous" initial="calculated" description="the FMU's time as a state (x' = 1), the start time initially">
+    <!-- 4 --><ScalarVariable name="x" valueReference="4" causality="local" variability="continuous" initial="calculated" description="the FMU's time as a state (x' = 1), the start time initially">
       <Real unit="s"/></ScalarVariable>
-    <!-- 5 --><ScalarVariable name="der(x)" valueReference="4" causality="local" variability="continuous" initial="calculated" description="1">
+    <!-- 5 --><ScalarVariable name="der(x)" valueReference="5" causality="local" variability="continuous" initial="calculated" description="1">
       <Real unit="1" derivative="4"/></ScalarVariable>
     <!-- 6 --><ScalarVariable name="fault" valueReference="0" causality="parameter" variability="fixed" initial="exact"
-      description="0 none, 1 segmentation fault, 2 abort(), 3 exit(3), 4 endless loop">
+      description="0 none, 1 segmentation fault, 2 abort(), 3 exit(3), 4 hang (never returns)">
       <Integer start="0"/></ScalarVariable>
     <!-- 7 --><ScalarVariable name="where" valueReference="1" causality="parameter" variability="fixed" initial="exact"
       description="1 fmi2ExitInitializationMode, 2 fmi2GetReal, 3 fmi2GetDerivatives">

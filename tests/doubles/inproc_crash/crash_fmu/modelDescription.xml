@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Crash double of the in-process fault tests (tests/doubles/inproc_crash/crash_fmu/crash_fmu.c).
+<!-- The crash double's build for the in-process fault tests (the C source is
+     ../../crash_fmus/isocrash/isocrash.c, shared with the isolation tests' builds; U_GAIN 0.5).
      mode picks the fault (segfault, abort, exit, hang), where the FMI call, fail_time when. -->
 <fmiModelDescription fmiVersion="2.0" modelName="crash_fmu" guid="{8f2d4c1a-6b3e-4e7a-9c05-1d2e3f4a5b6c}"
   description="FMI 2.0 CS crash double: segfault, abort, exit or hang in doStep, initialisation or getReal"
@@ -25,8 +26,8 @@
       description="0 none, 1 segmentation fault, 2 abort, 3 exit(3), 4 hang (never returns)">
       <Integer start="0"/></ScalarVariable>
     <!-- 6 --><ScalarVariable name="where" valueReference="1" causality="parameter" variability="fixed" initial="exact"
-      description="1 fmi2DoStep, 2 fmi2ExitInitializationMode, 3 fmi2GetReal">
-      <Integer start="1"/></ScalarVariable>
+      description="0 fmi2DoStep, 1 fmi2ExitInitializationMode, 2 fmi2GetReal">
+      <Integer start="0"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs><Unknown index="2" dependencies=""/></Outputs>
