@@ -359,7 +359,7 @@ def check_candidate(path: str | Path, slot: Slot | str = "gyro",
     variables = _variables(root, report)
     _check_variables(variables, _unit_definitions(root), slot, dict(mapping or {}), report,
                      allow_unit_conversion)
-    if slot.isolation.get("recommended") and cs is not None:
+    if slot.isolation.get("recommended") and caps is not None:   # any kind can be isolated
         t = slot.isolation.get("call_timeout")
         report.add("note", "isolation", "", f"run it isolated: --isolate {slot.component}"
                    + (f" --call-timeout {t:g}" if t else "") + " (or the SSD annotation "

@@ -169,6 +169,9 @@ def test_gyro_double_passes_in_each_shape(c_fmus, cs_fmus, me_gyro, slot, shape,
     assert report.compatible and not report.mismatches, report.format()
     assert not any(f.topic == "variable" for f in report.findings)   # every connector present
     assert any(f"component kind {kind}" in f.message for f in report.notes), report.format()
+    # every kind the master runs can be isolated: the slot recommends it for each
+    assert any("--isolate GyroStabilizer" in f.message for f in report.notes
+               if f.topic == "isolation"), report.format()
     assert _cli(fmu, "--slot", "gyro") == 0
     assert "RESULT: COMPATIBLE" in capsys.readouterr().out
 
