@@ -4,12 +4,13 @@ FMU runs in a child process.
 The crash double's Model Exchange build (``tests/doubles/crash_fmus/isocrash_me``, the source of
 the co-simulation double ``isocrash``) dies by a segmentation fault, abort(), exit(3) or an
 endless loop in fmi2GetDerivatives (inside CVode's right-hand side), fmi2GetReal or
-fmi2ExitInitializationMode: run isolated from the command line, each case must end as the
-co-simulation doubles do (tests/orchestrator/test_isolation.py): exit code 19, one line naming
-the component, the call, the time and the signal, the rows up to the last completed step, the
-manifest 'failed' with the same facts. Without a fault an isolated ME component must give the
-in-process bits: every ME double of tests/doubles/c_fmus/me (state, time, step and input events,
-a stiff system, FMI 2.0 and 3.0) and the native QuarterCar twin through its ME interface.
+fmi2ExitInitializationMode, its FMI 3.0 twin (``isocrash3_me``) in the same calls of FMI 3.0:
+run isolated from the command line, each case must end as the co-simulation doubles do
+(tests/orchestrator/test_isolation.py): exit code 19, one line naming the component, the call,
+the time and the signal, the rows up to the last completed step, the manifest 'failed' with the
+same facts. Without a fault an isolated ME component must give the in-process bits: every ME
+double of tests/doubles/c_fmus/me (state, time, step and input events, a stiff system, FMI 2.0
+and 3.0) and the native QuarterCar twin through its ME interface.
 """
 import csv
 import json
@@ -23,7 +24,7 @@ from fmpy import read_model_description
 
 from c_fmus.me.build import FMIS, build_all
 from c_fmus.me.models import MODELS
-from crash_fmus.crash_lib import crash_fmu_me, crash_system  # noqa: F401 (fixture)
+from crash_fmus.crash_lib import crash_fmu3_me, crash_fmu_me, crash_system  # noqa: F401
 from orch_testlib import fmus, write_ssp  # noqa: F401 (fixture)
 from orchestrator import simulate
 from orchestrator.cli import EXIT_CODES
@@ -47,9 +48,17 @@ WHERE = {
     "getReal": ("fmi2GetReal", 0.6, 6),
     "init": ("fmi2ExitInitializationMode", 0.0, 0),
 }
-CASES = [pytest.param(fault, where, id=f"{fault}-{where}",
-                      marks=pytest.mark.long if where != "derivatives" else ())
-         for fault in CAUSES for where in WHERE]
+# the FMI 3.0 double's names of those calls
+FMI3_CALLS = {"fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives",
+              "fmi2GetReal": "fmi3GetFloat64",
+              "fmi2ExitInitializationMode": "fmi3ExitInitializationMode"}
+#: FMI 2.0: every fault in GetDerivatives in the default tier, in the other calls in the long
+#: tier; FMI 3.0 (the same proxy, host and master, its own names): a segfault in its
+#: derivatives in the default tier, the rest in the long tier
+CASES = [pytest.param(v, fault, where, id=f"fmi{v}-{fault}-{where}",
+                      marks=() if where == "derivatives" and (v == 2 or fault == "segv")
+                      else pytest.mark.long)
+         for v in (2, 3) for fault in CAUSES for where in WHERE]
 
 
 @pytest.fixture(scope="module")
@@ -63,11 +72,11 @@ def _rows(out):
     return rows[0], [[float(x) for x in r] for r in rows[1:]]
 
 
-@pytest.mark.parametrize("fault,where", CASES)
-def test_crash_of_an_isolated_me_fmu_is_a_clear_error_with_results_kept(tmp_path, osc,
-                                                                        crash_fmu_me, fault,
-                                                                        where):
-    ssp = crash_system(tmp_path / "sys", crash_fmu_me, osc, fault=fault, where=where)
+@pytest.mark.parametrize("version,fault,where", CASES)
+def test_crash_of_an_isolated_me_fmu_is_a_clear_error_with_results_kept(tmp_path, osc, request,
+                                                                        version, fault, where):
+    fmu = request.getfixturevalue("crash_fmu_me" if version == 2 else "crash_fmu3_me")
+    ssp = crash_system(tmp_path / "sys", fmu, osc, fault=fault, where=where)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "orchestrator", "run", str(ssp), "--step", str(H),
            "--stop-time", "1", "--out", str(out), "--quiet", "--isolate", "F"]
@@ -76,6 +85,8 @@ def test_crash_of_an_isolated_me_fmu_is_a_clear_error_with_results_kept(tmp_path
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     sig, cause = CAUSES[fault]
     call, t, nrows = WHERE[where]
+    if version == 3:
+        call = FMI3_CALLS[call]
     assert p.returncode == EXIT_CODES["ComponentCrashError"] == 19, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error[ComponentCrashError]: "), p.stderr
@@ -105,7 +116,7 @@ def test_crash_of_an_isolated_me_fmu_is_a_clear_error_with_results_kept(tmp_path
                           else "signal")
     assert man["last_good_time"] == (pytest.approx(0.5) if nrows else None)
     assert man["settings"]["isolated"] == {"F": TIMEOUT if fault == "hang" else None}
-    assert man["fmus"]["F"]["kind"] == "fmi2-me"
+    assert man["fmus"]["F"]["kind"] == f"fmi{version}-me"
     assert any("isolated process" in line for line in man["fmu_log"]["F"])
 
 

@@ -3,8 +3,9 @@
 Fixture ``crash_fmu``: ``tests/doubles/crash_fmus/isocrash`` compiled by the C test-double builder
 of ``tests/doubles/c_fmus/build.py`` (FMI 2.0 CS, linux64); ``crash_fmu_me``: the same source as an
 FMI 2.0 Model Exchange FMU (``isocrash_me``); ``crash_fmu3``: its FMI 3.0 twin ``isocrash3`` (the
-same variables and faults). ``crash_system(folder, ...)``: the orchtest
-oscillator A driving the crash FMU F (``F.u = A.x``), parameters in an .ssv.
+same variables and faults), ``crash_fmu3_me`` that one's Model Exchange build
+(``isocrash3_me``). ``crash_system(folder, ...)``: the orchtest oscillator A driving the crash
+FMU F (``F.u = A.x``), parameters in an .ssv.
 """
 from pathlib import Path
 
@@ -57,3 +58,11 @@ def crash_system(folder, crash_fmu, osc_fmu, fault="none", where="doStep", fail_
     return write_ssp(folder, components, [("A", "x", "F", "u")],
                      fmus={"osc": osc_fmu, "crash": crash_fmu},
                      bindings=binding("resources/p.ssv"))
+
+
+@pytest.fixture(scope="session")
+def crash_fmu3_me(tmp_path_factory):
+    from c_fmus.build import build_c_fmu
+    from shared_build import shared_build
+    return shared_build(tmp_path_factory, "crash_fmus3_me",
+                        lambda out: build_c_fmu(HERE / "isocrash3_me", out))
