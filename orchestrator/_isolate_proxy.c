@@ -247,6 +247,7 @@ static fmi2Status died(Proxy *p, int op) {
 /* Post a request (its arguments in the channel) and ring the host */
 static void post(Proxy *p, int op) {
     Channel *ch = p->ch;
+    p->step_failed = 0;                /* a new request: an earlier step's failure is told */
     ch->op = op;
     p->posted = ++p->seq;
     atomic_store(&ch->req, p->posted);
@@ -668,7 +669,6 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     if (p->async_step) {               /* the host steps while the master goes on */
         p->pf_valid = 0;
         p->after_step = 0;
-        p->step_failed = 0;
         post(p, OP_DO_STEP);
         p->inflight = 1;
         return fmi2OK;
