@@ -7,22 +7,28 @@
  * futex in short slices (between slices the proxy checks that the child lives and the call
  * timeout; the host that its parent lives). One round trip per FMI call; SetReal values in step
  * mode travel with the next request, and the Reals read after the previous DoStep are read back
- * with the next DoStep (prefetch), so a macro step of set + doStep + get is one round trip.
+ * with the next DoStep (prefetch), so a macro step of set + doStep + get is one round trip. Model
+ * Exchange: SetTime and SetContinuousStates travel with the next request too (applied before it
+ * in that order: time, states, the deferred SetReals), so one right-hand side evaluation
+ * (set time, set states, get derivatives) is one round trip.
  */
 #ifndef ORCHESTRATOR_ISOLATE_H
 #define ORCHESTRATOR_ISOLATE_H
 
 #include <stdatomic.h>
 #include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
 
 #include "fmi2Functions.h"
 #include "fmi3FunctionTypes.h"
 
-#define ISO_ABI 1
+#define ISO_ABI 2
 #define ISO_PAYLOAD (1u << 20)   /* bytes of each payload area (request, answer) */
 #define ISO_MAXP 4096            /* deferred SetReal values */
 #define ISO_MAXB 64              /* deferred SetReal calls */
 #define ISO_MAXPF 4096           /* prefetched Reals */
+#define ISO_MAXX 4096            /* deferred continuous states (Model Exchange) */
 
 /* operations: one per forwarded FMI call (names in iso_op_name, also isolation.py) */
 enum {
@@ -36,6 +42,10 @@ enum {
     OP_GET_FLOAT32, OP_SET_FLOAT32, OP_GET_INT8, OP_SET_INT8, OP_GET_UINT8, OP_SET_UINT8,
     OP_GET_INT16, OP_SET_INT16, OP_GET_UINT16, OP_SET_UINT16, OP_GET_UINT32, OP_SET_UINT32,
     OP_GET_INT64, OP_SET_INT64, OP_GET_UINT64, OP_SET_UINT64, OP_GET_BINARY, OP_SET_BINARY,
+    /* Model Exchange (both versions) */
+    OP_SET_TIME, OP_SET_STATES, OP_GET_STATES, OP_GET_DERIVATIVES, OP_GET_EVENT_INDICATORS,
+    OP_GET_NOMINALS, OP_COMPLETED_STEP, OP_ENTER_EVENT_MODE, OP_NEW_DISCRETE_STATES,
+    OP_ENTER_CT_MODE,
     OP_COUNT
 };
 
@@ -48,9 +58,13 @@ static const char *const iso_op_names[OP_COUNT] = {
     "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative",
     "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2GetStatus",
     "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
-    "fmi2SetDebugLogging"};
+    "fmi2SetDebugLogging",
+    [OP_SET_TIME] = "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetContinuousStates",
+    "fmi2GetDerivatives", "fmi2GetEventIndicators", "fmi2GetNominalsOfContinuousStates",
+    "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode"};
 
-/* the same ops of an FMI 3.0 library (NULL: no such call in FMI 3.0 co-simulation) */
+/* the same ops of an FMI 3.0 library (NULL: no such call in FMI 3.0) */
 static const char *const iso_op_names3[OP_COUNT] = {
     "(none)", "fmi3InstantiateCoSimulation", "fmi3FreeInstance", NULL,
     "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
@@ -62,7 +76,11 @@ static const char *const iso_op_names3[OP_COUNT] = {
     "fmi3GetFloat32", "fmi3SetFloat32", "fmi3GetInt8", "fmi3SetInt8", "fmi3GetUInt8",
     "fmi3SetUInt8", "fmi3GetInt16", "fmi3SetInt16", "fmi3GetUInt16", "fmi3SetUInt16",
     "fmi3GetUInt32", "fmi3SetUInt32", "fmi3GetInt64", "fmi3SetInt64", "fmi3GetUInt64",
-    "fmi3SetUInt64", "fmi3GetBinary", "fmi3SetBinary"};
+    "fmi3SetUInt64", "fmi3GetBinary", "fmi3SetBinary",
+    "fmi3SetTime", "fmi3SetContinuousStates", "fmi3GetContinuousStates",
+    "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators",
+    "fmi3GetNominalsOfContinuousStates", "fmi3CompletedIntegratorStep", "fmi3EnterEventMode",
+    "fmi3UpdateDiscreteStates", "fmi3EnterContinuousTimeMode"};
 
 /* the name of an op in messages: its FMI 2.0 or 3.0 function */
 static inline const char *iso_name(int version, int op) {
@@ -83,7 +101,8 @@ typedef struct {
     int32_t abi;
     int32_t version;                 /* FMI version of the library the host loads: 2 or 3 */
     int32_t op, status;
-    int32_t failed_op;               /* a deferred SetReal failed: OP_SET_REAL, else OP_NONE */
+    int32_t failed_op;               /* the deferred call that failed (OP_SET_REAL, OP_SET_TIME,
+                                        OP_SET_STATES), else OP_NONE */
     int32_t i0, i1;
     double d0, d1, d2, d3;
     uint64_t n0, n1;
@@ -93,6 +112,11 @@ typedef struct {
     uint32_t batch_end[ISO_MAXB];
     fmi2ValueReference pend_vr[ISO_MAXP];
     double pend_val[ISO_MAXP];
+    /* Model Exchange: time and continuous states deferred to the next request */
+    int32_t pend_time_set;
+    double pend_time;
+    uint32_t pend_nx;                /* 0: no states deferred */
+    double pend_x[ISO_MAXX];
     /* Reals the host reads after each DoStep (the proxy learns them from the GetReal after) */
     uint32_t npf;
     int32_t pf_status;               /* status of that read, -1 not read */
@@ -135,6 +159,68 @@ static inline void iso_relax(void) {
 #elif defined(__aarch64__)
     __asm__ __volatile__("yield");
 #endif
+}
+
+/* Adaptive spin before sleeping: a waiter spins up to max_s for the peer's ring, and keeps
+ * doing so while that pays (the peer answers within the window, as on a machine with a core
+ * free for each side); each spin that ends without the ring makes it skip the next 1, 2, 4 ...
+ * (at most ISO_SPIN_SKIP_MAX) waits before it tries again, so on a loaded machine, where the
+ * peer is not running while one spins, it costs almost nothing. Fixed (no adaptation) when
+ * fixed is set; max_s 0 (one CPU) never spins. */
+#define ISO_SPIN_SKIP_MAX 256u
+
+typedef struct {
+    double max_s;
+    int fixed;
+    uint32_t skip, backoff;
+    /* waits: rung before the spin, during it, not within it, spin skipped */
+    unsigned long ready, ok, fail, skipped;
+} IsoSpin;
+#define ISO_STAT(sp, f) ((sp)->f++)
+
+/* ORCHESTRATOR_ISOLATE_STATS=1: each side prints its waits to stderr when the instance is
+ * freed (to see on a given machine whether the spin pays) */
+static inline void iso_spin_report(const IsoSpin *sp, const char *side) {
+    if (getenv("ORCHESTRATOR_ISOLATE_STATS"))
+        fprintf(stderr, "isolation %s waits: %lu answered at once, %lu within the %.0f us spin, "
+                "%lu after it, %lu without spinning\n", side, sp->ready, sp->ok,
+                sp->max_s * 1e6, sp->fail, sp->skipped);
+}
+
+static inline void iso_spin_init(IsoSpin *sp, double adaptive_s) {
+    const char *env = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
+    sp->fixed = env != NULL;
+    sp->max_s = env ? atof(env) * 1e-6 : sysconf(_SC_NPROCESSORS_ONLN) > 1 ? adaptive_s : 0.0;
+    sp->skip = 0;
+    sp->backoff = 1;
+}
+
+/* 1 once *bell differs from seen within the spin, else 0 (then sleep with iso_wait) */
+static inline int iso_spin(_Atomic uint32_t *bell, uint32_t seen, IsoSpin *sp) {
+    if (atomic_load(bell) != seen) { ISO_STAT(sp, ready); return 1; }
+    if (sp->max_s <= 0) return 0;
+    if (sp->skip) {
+        sp->skip--;
+        ISO_STAT(sp, skipped);
+        return 0;
+    }
+    double end = iso_now() + sp->max_s;
+    int k = 0;
+    while (atomic_load(bell) == seen) {
+        iso_relax();
+        if (++k % 64 == 0 && iso_now() > end) break;
+    }
+    if (atomic_load(bell) != seen) {
+        sp->backoff = 1;
+        ISO_STAT(sp, ok);
+        return 1;
+    }
+    ISO_STAT(sp, fail);
+    if (!sp->fixed) {
+        sp->skip = sp->backoff;
+        sp->backoff = sp->backoff < ISO_SPIN_SKIP_MAX ? 2 * sp->backoff : ISO_SPIN_SKIP_MAX;
+    }
+    return 0;
 }
 
 /* Wait until *bell differs from seen: spin for spin_s seconds, then sleep on the futex for at

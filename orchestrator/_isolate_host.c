@@ -2,7 +2,8 @@
  * calls the proxy (_isolate_proxy.c) forwards over the shared-memory channel (_isolate.h).
  *
  * The library is FMI 2.0 or, if the channel says version 3, FMI 3.0 (its calls in
- * _isolate_host3.c, included here): the loop below is the same for both.
+ * _isolate_host3.c, included here), co-simulation or Model Exchange (the Model Exchange calls
+ * of both versions in _isolate_host_me.c): the loop below is the same for all.
  *
  * usage: isolate_host FD LIBRARY PARENT_PID [PRELOAD [PYTHONPATH]]
  *   FD: the channel's memfd; LIBRARY: the FMU's binary; PARENT_PID: the master's process;
@@ -30,14 +31,14 @@
 
 #include "_isolate.h"
 
-#define SPIN_S 0.0       /* no spin by default: on a loaded machine it only delays the peer */
+#define SPIN_S 20e-6     /* the adaptive spin's window (_isolate.h) */
 #define SLICE_S 0.5
 
 static Channel *ch;
 static pid_t parent;
 static pthread_mutex_t log_lock = PTHREAD_MUTEX_INITIALIZER;
 static uint32_t seen_to_host;
-static double spin_s = SPIN_S;
+static IsoSpin spin;
 
 #define FMI(name) static fmi2##name##TYPE *p_##name;
 FMI(Instantiate) FMI(FreeInstance) FMI(SetupExperiment) FMI(EnterInitializationMode)
@@ -64,8 +65,12 @@ static void load(void *lib) {
 }
 
 static void wait_proxy(void) {
+    if (iso_spin(&ch->to_host, seen_to_host, &spin)) {
+        seen_to_host = atomic_load(&ch->to_host);
+        return;
+    }
     for (;;) {
-        if (iso_wait(&ch->to_host, seen_to_host, &ch->host_sleeping, spin_s, SLICE_S)) break;
+        if (iso_wait(&ch->to_host, seen_to_host, &ch->host_sleeping, 0.0, SLICE_S)) break;
         if (getppid() != parent) _exit(0);          /* the master is gone */
     }
     seen_to_host = atomic_load(&ch->to_host);
@@ -108,11 +113,33 @@ static int set_reals(const fmi2ValueReference *vr, size_t n, const double *v) {
     return p_SetReal ? p_SetReal(comp, vr, n, v) : fmi2Error;
 }
 
+static int me_set_time(double t);
+static int me_set_states(const double *x, size_t nx);
+
+/* the deferred calls, in this order: SetTime, SetContinuousStates, the SetReal batches */
 static void apply_deferred(void) {
+    int st;
+    if (ch->pend_time_set) {
+        atomic_store(&ch->running, OP_SET_TIME);
+        if ((st = me_set_time(ch->pend_time)) > fmi2Warning) {
+            ch->status = st;
+            ch->failed_op = OP_SET_TIME;
+            return;
+        }
+    }
+    if (ch->pend_nx) {
+        atomic_store(&ch->running, OP_SET_STATES);
+        if ((st = me_set_states(ch->pend_x, ch->pend_nx)) > fmi2Warning) {
+            ch->status = st;
+            ch->failed_op = OP_SET_STATES;
+            return;
+        }
+    }
+    atomic_store(&ch->running, OP_SET_REAL);
     uint32_t lo = 0;
     for (uint32_t b = 0; b < ch->nbatch; b++) {
         uint32_t hi = ch->batch_end[b];
-        int st = set_reals(ch->pend_vr + lo, hi - lo, ch->pend_val + lo);
+        st = set_reals(ch->pend_vr + lo, hi - lo, ch->pend_val + lo);
         if (st > fmi2Warning) {
             ch->status = st;
             ch->failed_op = OP_SET_REAL;
@@ -154,7 +181,7 @@ static void execute(int op) {
         const char *name = (const char *)q, *guid = name + strlen(name) + 1;
         const char *res = guid + strlen(guid) + 1;
         NEED(Instantiate);
-        comp = p_Instantiate(name, fmi2CoSimulation, guid, res, &callbacks, ch->i0, ch->i1);
+        comp = p_Instantiate(name, (fmi2Type)ch->n1, guid, res, &callbacks, ch->i0, ch->i1);
         ch->status = comp ? fmi2OK : fmi2Error;
         break;
     }
@@ -284,6 +311,7 @@ static void execute(int op) {
 }
 
 #include "_isolate_host3.c"
+#include "_isolate_host_me.c"
 
 int main(int argc, char **argv) {
     if (argc < 4 || argc > 6) {
@@ -301,8 +329,7 @@ int main(int argc, char **argv) {
     ch = mmap(NULL, sizeof(Channel), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
     if (ch == MAP_FAILED) return 3;
     close(fd);
-    const char *spin = getenv("ORCHESTRATOR_ISOLATE_SPIN_US");
-    if (spin) spin_s = atof(spin) * 1e-6;
+    iso_spin_init(&spin, SPIN_S);
     /* the library's own folder as working directory while it loads (as FMPy does: some FMU
      * binaries find their dependencies so) */
     char dir[4096];
@@ -323,6 +350,7 @@ int main(int argc, char **argv) {
         return 4;
     }
     if (ch->version == 3) load3(lib); else load(lib);
+    load_me(lib, ch->version);
     seen_to_host = 0;                 /* the first request may be posted already */
     uint32_t done = 0;
     for (;;) {
@@ -332,18 +360,18 @@ int main(int argc, char **argv) {
         int op = ch->op;
         ch->failed_op = OP_NONE;
         ch->status = fmi2OK;
-        if (ch->nbatch) {
-            atomic_store(&ch->running, OP_SET_REAL);
-            apply_deferred();
-        }
+        if (ch->nbatch || ch->pend_time_set || ch->pend_nx) apply_deferred();
         if (ch->failed_op == OP_NONE) {
             atomic_store(&ch->running, op);
-            if (ch->version == 3) execute3(op); else execute(op);
+            if (op >= OP_SET_TIME) execute_me(op);
+            else if (ch->version == 3) execute3(op);
+            else execute(op);
         }
         atomic_store(&ch->running, -1);
         done = req;
         atomic_store(&ch->resp, req);
         iso_ring(&ch->to_proxy, &ch->proxy_sleeping);
+        if (op == OP_FREE) iso_spin_report(&spin, "host");
         if (op == OP_FREE) return 0;
     }
 }

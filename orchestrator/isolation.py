@@ -72,10 +72,11 @@ from .loader import binary_path
 from .step_kernel import cache_dir
 
 ANNOTATION_TYPE = "org.orchestrator.isolation"
-ABI = 1
+ABI = 2
 HERE = Path(__file__).resolve().parent
 SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c",
-           HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c")
+           HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c", HERE / "_isolate_proxy_me.c",
+           HERE / "_isolate_host_me.c")
 CFLAGS = ("-O2", "-std=gnu11", "-Wall")
 ALIVE, EXITED, SIGNALLED, TIMED_OUT, INTERRUPTED = range(5)
 
@@ -151,6 +152,12 @@ def build():
     lib.isolate_failure.restype = ctypes.c_int
     lib.isolate_requests.argtypes = [ctypes.c_void_p]
     lib.isolate_requests.restype = ctypes.c_uint
+    lib.isolate_async_step.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    lib.isolate_async_step.restype = ctypes.c_int
+    lib.isolate_step_failed.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
+    lib.isolate_step_failed.restype = ctypes.c_int
+    lib.isolate_failure_sent.argtypes = [ctypes.c_void_p]
+    lib.isolate_failure_sent.restype = ctypes.c_int
     for name in ("isolate_op_name", "isolate_op_name3"):
         getattr(lib, name).argtypes = [ctypes.c_int]
         getattr(lib, name).restype = ctypes.c_char_p
@@ -162,15 +169,14 @@ def build():
 # --------------------------------------------------------------------------- which components
 
 def check_isolatable(component):
-    """FMUError unless the proxy can forward this component's interface (FMI 2.0 or 3.0
-    co-simulation)."""
+    """FMUError unless the proxy can forward this component's interface (FMI 2.0 or 3.0,
+    co-simulation or Model Exchange)."""
     md = component.model_description
-    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
-        kind = (f"FMI {md.fmiVersion} "
-                + ("co-simulation" if md.coSimulation is not None else "model exchange"))
+    if md.fmiVersion not in ("2.0", "3.0") or (md.coSimulation is None
+                                               and md.modelExchange is None):
         raise FMUError(f"component '{component.name}' cannot be isolated: the isolation proxy "
-                       f"forwards FMI 2.0 and 3.0 co-simulation only, this is {kind}",
-                       component=component.name)
+                       f"forwards FMI 2.0 and 3.0 co-simulation and Model Exchange only, this "
+                       f"is FMI {md.fmiVersion}", component=component.name)
 
 
 def ssd_isolation(ssd):
@@ -241,8 +247,10 @@ def resolve(system, isolate=None, call_timeout=None):
 
 # --------------------------------------------------------------------------- the instance
 
-class IsolatedInstance(FMUInstance):
-    """An :class:`~orchestrator.fmu_instance.FMUInstance` whose FMU runs in a child process.
+class _Isolated:
+    """What every isolated component class adds to its in-process class (the mixin before it
+    in the bases): the proxy configured before instantiation, the child's crash reports, the
+    round-trip count, the close that only ends a crashed child.
 
     ``call_timeout``: seconds an FMI call may take before the child is killed (None: no limit;
     a crash is detected either way)."""
@@ -250,21 +258,18 @@ class IsolatedInstance(FMUInstance):
     isolated = True
 
     def __init__(self, name, fmu_path, model_description, cache=None, sha256=None,
-                 call_timeout=None):
+                 call_timeout=None, **kw):
         self.call_timeout = call_timeout
         self._proxy, self._host = build()
-        super().__init__(name, fmu_path, model_description, cache=cache, sha256=sha256)
+        super().__init__(name, fmu_path, model_description, cache=cache, sha256=sha256, **kw)
 
-    def _slave(self, md):
-        mid = md.coSimulation.modelIdentifier
-        ext = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" \
-            else ".so"
-        self.real_library = Path(self._tmp) / "binaries" / fmpy.platform / f"{mid}{ext}"
-        if not self.real_library.is_file():
-            raise FMUError(f"no binary {self.real_library.name} for {fmpy.platform}",
-                           component=self.name)
-        return FMU2Slave(guid=md.guid, unzipDirectory=self._tmp, modelIdentifier=mid,
-                         instanceName=self.name, libraryPath=str(self._proxy))
+    def _real_library(self, md):
+        """The FMU's own binary (the child loads it), FMUError if it has none here."""
+        path = Path(self._tmp) / binary_path(md)
+        if not path.is_file():
+            plat = fmpy.platform_tuple if md.fmiVersion.startswith("3.") else fmpy.platform
+            raise FMUError(f"no binary {path.name} for {plat}", component=self.name)
+        return path
 
     def instantiate(self, logging_on=True):
         _STATE["lib"].isolate_clear_interrupt()
@@ -301,10 +306,19 @@ class IsolatedInstance(FMUInstance):
         return _STATE["lib"].isolate_op_name(op).decode()
 
     def raise_status(self, fname, status, time=None):
+        lib = _STATE["lib"]
         info = self.failure() if status == 4 else None
         if info is None:
+            step_t = ctypes.c_double()
+            op = lib.isolate_step_failed(self.component, ctypes.byref(step_t)) \
+                if self.instantiated else -1
+            if op >= 0:   # a step posted without waiting failed: the call after it said so
+                fname, time = self._op_name(op), step_t.value
             return super().raise_status(fname, status, time)
         how, code, call, t, pid = info
+        sent = lib.isolate_failure_sent(self.component)
+        if sent >= 0:     # it died in a step posted without waiting, collected by fname
+            fname = self._op_name(sent)
         self.failed_status = "fatal"
         if t is None:
             t = self.time if time is None else time
@@ -352,16 +366,36 @@ class IsolatedInstance(FMUInstance):
             self._cleanup(reuse=self.failed_status is None)
 
 
-class IsolatedFMI3Instance(IsolatedInstance, FMI3Instance):
-    """An isolated FMI 3.0 co-simulation component: the in-process
-    :class:`~orchestrator.fmi3_instance.FMI3Instance` with the proxy's FMI 3.0 functions
-    loaded in place of the FMU's binary (the crash handling is :class:`IsolatedInstance`'s)."""
+class IsolatedInstance(_Isolated, FMUInstance):
+    """An isolated FMI 2.0 co-simulation component: the in-process
+    :class:`~orchestrator.fmu_instance.FMUInstance` with the proxy loaded in place of the
+    FMU's binary."""
+
+    def post_steps(self):
+        """From now on ``fmi2DoStep`` returns as soon as it is posted: the child steps while
+        the master steps the other components, and the next call (the master's fmi2GetReal
+        of the outputs, after the others) collects the answer; a failed step is reported by
+        that call as the step's failure (:meth:`raise_status`). For a master that calls
+        nothing of this component between its doStep and its outputs but other components
+        (the Jacobi plans, ``Master._build_plans``). ``ORCHESTRATOR_ISOLATE_POST_STEPS=0``
+        keeps every step waited for (to measure the difference)."""
+        if self.instantiated and os.environ.get("ORCHESTRATOR_ISOLATE_POST_STEPS") != "0":
+            _STATE["lib"].isolate_async_step(self.component, 1)
 
     def _slave(self, md):
-        self.real_library = Path(self._tmp) / binary_path(md)
-        if not self.real_library.is_file():
-            raise FMUError(f"no binary {self.real_library.name} for {fmpy.platform_tuple}",
-                           component=self.name)
+        self.real_library = self._real_library(md)
+        return FMU2Slave(guid=md.guid, unzipDirectory=self._tmp,
+                         modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName=self.name, libraryPath=str(self._proxy))
+
+
+class IsolatedFMI3Instance(_Isolated, FMI3Instance):
+    """An isolated FMI 3.0 co-simulation component: the in-process
+    :class:`~orchestrator.fmi3_instance.FMI3Instance` with the proxy's FMI 3.0 functions
+    loaded in place of the FMU's binary."""
+
+    def _slave(self, md):
+        self.real_library = self._real_library(md)
         return _ProxyFMU3Slave(self._proxy, guid=md.guid, unzipDirectory=self._tmp,
                                modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=self.name)
@@ -376,6 +410,9 @@ class IsolatedFMI3Instance(IsolatedInstance, FMI3Instance):
 def isolated_class(md):
     """The isolated component class of a model description :func:`check_isolatable` let
     through."""
+    if md.coSimulation is None:
+        from .isolation_me import IsolatedModelExchangeInstance  # loads CVode: on demand
+        return IsolatedModelExchangeInstance
     return IsolatedFMI3Instance if md.fmiVersion.startswith("3.") else IsolatedInstance
 
 

@@ -105,6 +105,7 @@ class ModelExchangeInstance(fi.FMUInstance):
         self.instantiated = False
         self.failed_status = None
         self.terminated_at = None
+        self.breadcrumbs = None     # the run's orchestrator.breadcrumbs.Breadcrumbs
         self._cache = self._tmp = None
         self.fmi3 = md.fmiVersion.startswith("3")
         me = md.modelExchange
@@ -126,9 +127,7 @@ class ModelExchangeInstance(fi.FMUInstance):
                 raise FMUError(f"GUID mismatch: checked {md.guid}, extracted {extracted}",
                                file=fmu_path, component=name)
             self.md = md
-            cls = FMU3Model if self.fmi3 else FMU2Model
-            self.fmu = cls(guid=md.guid, unzipDirectory=self._tmp,
-                           modelIdentifier=me.modelIdentifier, instanceName=name)
+            self.fmu = self._model(md)
         except OrchestratorError:
             self._cleanup()
             raise
@@ -148,6 +147,12 @@ class ModelExchangeInstance(fi.FMUInstance):
         self._start = self._stop = None
         self._steps = 0
         self._saved = {}                  # handles of the states saved via c_get_state
+
+    def _model(self, md):
+        """The FMPy model of the extracted FMU (an isolated instance loads its proxy)."""
+        cls = FMU3Model if self.fmi3 else FMU2Model
+        return cls(guid=md.guid, unzipDirectory=self._tmp,
+                   modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
 
     @staticmethod
     def _tolerance(tolerance, md):
@@ -203,6 +208,8 @@ class ModelExchangeInstance(fi.FMUInstance):
     def _call(self, fname, *args):
         """Call an FMI function by its FMI 2.0 name (the FMI 3.0 one for an FMI 3.0 FMU)."""
         name = self._name(fname)
+        if self.breadcrumbs is not None:
+            self.breadcrumbs.call(self.name, name, self.time)
         status = self.fmu._functions[name](self.component, *args)
         if status > 1:
             self.raise_status(name, status)
@@ -282,11 +289,14 @@ class ModelExchangeInstance(fi.FMUInstance):
     def terminate(self):
         self._call("fmi2Terminate")
 
-    def close(self, terminate=True):
+    def _free_integrator(self):
         if self.integrator is not None:
             self._steps = self.integrator.n_steps
             self.integrator.free()
             self.integrator = None
+
+    def close(self, terminate=True):
+        self._free_integrator()
         if not self.fmi3:
             return super().close(terminate)
         freed = False
@@ -411,6 +421,9 @@ class ModelExchangeInstance(fi.FMUInstance):
             return
         self.time = t
         t_end = t + h
+        if self.breadcrumbs is not None:     # one mark per step: not one per CVode callback
+            calls = f"{self._ename('SetTime')}, {self._ename('Derivatives')}, ..."
+            self.breadcrumbs.call(self.name, f"the integration of its states ({calls})", t)
         eps = 1e-13 * max(1.0, abs(t_end))
         if self.nz:                  # new inputs may have moved an indicator across zero
             z = self._indicators(t)

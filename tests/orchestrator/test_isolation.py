@@ -27,6 +27,7 @@ from orch_testlib import fmus, write_ssp  # noqa: F401 (fixture)
 from orchestrator import ComponentCrashError, SimulationError, simulate
 from orchestrator.cli import EXIT_CODES
 from orchestrator.isolation import ANNOTATION_TYPE
+from reltest_lib import fault_system, rel_fault_fmu  # noqa: F401 (fixture)
 
 PY = sys.executable
 H = 0.1
@@ -244,22 +245,24 @@ def test_signal_ends_a_hanging_isolated_call_with_results(tmp_path, osc, crash, 
 
 
 def test_kinds_the_proxy_does_not_forward_are_refused_by_name():
-    """Model Exchange components cannot be isolated (yet): a clear refusal before anything is
-    loaded, naming the component and its kind; FMI 2.0 and 3.0 co-simulation pass."""
+    """FMI 2.0 and 3.0, co-simulation and Model Exchange, pass; an FMU of another version or
+    without either interface gets a clear refusal before anything is loaded, naming the
+    component and its version."""
     from types import SimpleNamespace
 
     from orchestrator import FMUError
     from orchestrator.isolation import check_isolatable
-    for version, cs, kind in (("3.0", None, "FMI 3.0 model exchange"),
-                              ("2.0", None, "FMI 2.0 model exchange")):
+    for version, cs, me in (("1.0", object(), None), ("2.0", None, None)):
         comp = SimpleNamespace(name="G", model_description=SimpleNamespace(
-            fmiVersion=version, coSimulation=cs))
+            fmiVersion=version, coSimulation=cs, modelExchange=me))
         with pytest.raises(FMUError, match=rf"component 'G' cannot be isolated: .*FMI 2\.0 "
-                                           rf"and 3\.0 co-simulation only, this is {kind}"):
+                                           rf"and 3\.0 co-simulation and Model Exchange only, "
+                                           rf"this is FMI {version}"):
             check_isolatable(comp)
     for version in ("2.0", "3.0"):
-        check_isolatable(SimpleNamespace(name="G", model_description=SimpleNamespace(
-            fmiVersion=version, coSimulation=object())))
+        for cs, me in ((object(), None), (None, object()), (object(), object())):
+            check_isolatable(SimpleNamespace(name="G", model_description=SimpleNamespace(
+                fmiVersion=version, coSimulation=cs, modelExchange=me)))
 
 
 def test_bad_isolation_annotation_names_file_and_component(tmp_path, osc, crash_fmu):
@@ -438,3 +441,26 @@ def test_serialised_state_round_trips_through_the_child(crash):
         inst.free_state(back)
     finally:
         inst.close()
+
+
+@pytest.mark.parametrize("mode", ["discard", "error", "fatal", "nan", "get_error",
+                                  "init_error"])
+def test_fmu_status_faults_isolated_are_reported_as_in_process(tmp_path, osc, rel_fault_fmu,
+                                                               mode):
+    """An FMU that returns discard/error/fatal (or NaN) gives the in-process error, word for
+    word, when isolated: the doStep the proxy posts without waiting (Jacobi) reports its
+    status through the fmi2GetReal that collects it, and the master names fmi2DoStep and the
+    step's start time as in-process (the reliability double, tests/doubles/rel_fmus)."""
+    from orchestrator import OrchestratorError
+    ssp = fault_system(tmp_path / "s", rel_fault_fmu, osc, mode)
+    got = []
+    for iso in (None, ["F"]):
+        with pytest.raises(OrchestratorError) as info:
+            simulate(ssp, stop_time=1.0, step=H, progress=False, isolate=iso)
+        got.append(info.value)
+    a, b = got
+    assert type(a) is type(b) and str(a) == str(b)
+    assert (a.component, a.status, a.time) == (b.component, b.status, b.time)
+    assert a.result.data.tobytes() == b.result.data.tobytes()
+    assert b.result.manifest["settings"]["isolated"] == {"F": None}
+
