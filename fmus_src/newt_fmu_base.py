@@ -9,7 +9,8 @@ directly). From that list this base class
   UnitDefinitions, units on every Real, min/max, ModelStructure Outputs *with* ``dependencies``
   and InitialUnknowns, DefaultExperiment and the model metadata; plain pythonfmu omits most of
   this,
-* serves get/set with a lean hot path (one ``getattr``/``setattr`` per value, no type dispatch),
+* serves get/set with a lean hot path: a Real get is one ``attrgetter`` call and a Real set
+  one instance-dict update per list of value references (both cached per list, checked once),
 * recomputes direct-feedthrough outputs when an input was set since the last evaluation
   (an output read after ``fmi2SetReal`` reflects the new inputs, as FMI requires),
 * saves and restores the *complete* state (``canGetAndSetFMUstate``/``canSerializeFMUstate``):
@@ -141,6 +142,9 @@ class NewtFmuBase(Fmi2Slave):
         if len(set(names)) != len(names):
             raise ValueError(f"{cls.__name__}: duplicate variable names")
         for v in cls.VARIABLES:
+            if hasattr(cls, v.name):  # set_real writes the instance dict: no class attribute
+                raise ValueError(f"{cls.__name__}.{v.name}: the variable name is an attribute "
+                                 "of the class")
             if v.type == "Real" and v.unit not in UNITS:
                 raise ValueError(f"{cls.__name__}.{v.name}: unit '{v.unit}' is not defined")
             setattr(self, v.name, v.start if v.start is not None else _zero(v.type))
@@ -168,6 +172,10 @@ class NewtFmuBase(Fmi2Slave):
         self._set_names = self._set_before
         self._real_get = self._get_names["Real"]
         self._real_set = self._set_names["Real"]
+        # per tuple of value references as a master passes them every step: one C call that
+        # reads them all (get), the names to write (set; cleared when the settable set changes)
+        self._real_getters = {}
+        self._real_setters = {}
         self._outputs = tuple(v.name for v in cls.VARIABLES
                               if v.causality in ("output", "calculatedParameter")
                               and v.type == "Real")
@@ -272,6 +280,7 @@ class NewtFmuBase(Fmi2Slave):
         self._mode = mode
         self._set_names = getattr(self, _SET_TABLES[mode])
         self._real_set = self._set_names["Real"]
+        self._real_setters = {}
 
     def _forbidden(self, call: str):
         """A call the FMI 2.0 CS state table forbids in the current state: refused as an
@@ -287,13 +296,18 @@ class NewtFmuBase(Fmi2Slave):
         declaration names them once, so no wrapper lists them again in positional order."""
         return dict(zip(self._param_names, self._parameter_values(), strict=True))
 
+    def _parameter_key(self) -> str:
+        """The parameters as a key of the physics built from them: ``repr`` tells -0.0 from 0.0
+        (``==`` does not), as the physics may."""
+        return repr(self._parameter_values())
+
     def _do_build(self):
         self._built_for = None
         # the declared bounds first: a value outside them is named as itself, not as the
         # overflow it would cause in the physics (which then checks its own conditions)
         self._check_parameters()
         self._build()
-        self._built_for = self._parameter_values()
+        self._built_for = self._parameter_key()
 
     def _check_parameters(self):
         """Raise naming the first Real parameter that is not finite or outside its declared
@@ -324,7 +338,11 @@ class NewtFmuBase(Fmi2Slave):
         snap = self._snapshot_computed(self)
         old = self._state
         try:
-            self._do_build()
+            # the physics (and the calculated parameters) are functions of the parameters
+            # alone: built again only when they changed (a master reads outputs in
+            # initialisation mode after every set, each read initialising anew)
+            if self._built_for != self._parameter_key():
+                self._do_build()
             self._initial_state()
             self._check_outputs(self._evaluate())
             self._check_outputs()  # calculated parameters too
@@ -332,6 +350,7 @@ class NewtFmuBase(Fmi2Slave):
             for n, val in zip(self._computed, snap, strict=True):
                 setattr(self, n, val)
             self._state = old
+            self._built_for = None  # the calculated parameters restored: build again
             raise
         self._dirty = False
 
@@ -349,7 +368,9 @@ class NewtFmuBase(Fmi2Slave):
         snap = self._snapshot(self)
         try:
             self._advance(current_time, step_size)
-            self._check_outputs(self._evaluate())
+            values = self._evaluate()
+            if values is None or not _isfinite(sum(values)):  # _check_outputs' common case
+                self._check_outputs(values)
             self._dirty = False
             self._t = end
             return True
@@ -412,19 +433,32 @@ class NewtFmuBase(Fmi2Slave):
     def get_real(self, vrs):
         if self._dirty:
             self._refresh()
-        names = self._real_get
-        try:
-            return [getattr(self, names[vr]) for vr in vrs]
-        except KeyError:
-            return self._bad_access(vrs, "Real", False, 0.0)
+        key = tuple(vrs)
+        getter = self._real_getters.get(key)
+        if getter is None:
+            names = self._real_get
+            if not all(vr in names for vr in key):
+                return self._bad_access(vrs, "Real", False, 0.0)
+            getter = _cache(self._real_getters, key, _list_getter([names[vr] for vr in key]))
+        return getter(self)
 
     def set_real(self, vrs, values):
-        names = self._real_set
-        try:
-            for vr, value in zip(vrs, values, strict=True):
-                setattr(self, names[vr], value)
-        except KeyError:
-            self._bad_access(vrs, "Real", True, 0.0)
+        key = tuple(vrs)
+        names = self._real_setters.get(key)
+        if names is None:
+            table = self._real_set
+            if not all(vr in table for vr in key):
+                # the values up to the bad reference are set, then the error is latched
+                try:
+                    for vr, value in zip(vrs, values, strict=True):
+                        setattr(self, table[vr], value)
+                except KeyError:
+                    self._bad_access(vrs, "Real", True, 0.0)
+                self._dirty = True
+                return
+            names = _cache(self._real_setters, key, tuple(table[vr] for vr in key))
+        # the variables are plain instance attributes (no descriptors): one dict update
+        self.__dict__.update(zip(names, values, strict=True))
         self._dirty = True
 
     def _get_typed(self, vrs, vtype, conv):
@@ -540,7 +574,11 @@ class NewtFmuBase(Fmi2Slave):
             self._error = state["error"]
             self._set_internal(internal)
             self._enter(mode)
-            if mode in ("step", "terminated") and self._built_for != self._parameter_values():
+            if mode in ("instantiated", "init"):
+                # the calculated parameters restored may predate any build: the next
+                # initialisation builds again
+                self._built_for = None
+            elif self._built_for != self._parameter_key():
                 # physics objects from the restored parameters (deterministic); kept if
                 # unchanged so that a rollback does not recompute caches (matrix exponentials)
                 try:
@@ -619,6 +657,7 @@ class NewtFmuBase(Fmi2Slave):
 
 
 _INF = math.inf
+_isfinite = math.isfinite
 _FLOAT_MAX = sys.float_info.max
 
 
@@ -628,6 +667,30 @@ def _getter(names):
     if len(names) > 1:
         return operator.attrgetter(*names)
     return lambda obj, _n=tuple(names): tuple(getattr(obj, n) for n in _n)
+
+
+def _list_getter(names):
+    """``obj -> list`` of the attributes ``names`` (PythonFMU reads the result as a list)."""
+    if len(names) > 1:
+        get = operator.attrgetter(*names)
+        return lambda obj: list(get(obj))
+    if names:
+        name = names[0]
+        return lambda obj: [getattr(obj, name)]
+    return lambda obj: []
+
+
+# a master passes the same few reference lists every step; a host that passes ever new ones
+# (one variable at a time, or random) must not grow the tables without bound
+_CACHE_MAX = 256
+
+
+def _cache(table: dict, key, value):
+    """Store ``value`` under ``key`` in a per-instance table of at most ``_CACHE_MAX`` entries."""
+    if len(table) >= _CACHE_MAX:
+        table.clear()
+    table[key] = value
+    return value
 
 
 def _zero(vtype: str):

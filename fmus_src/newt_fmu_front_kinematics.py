@@ -129,8 +129,7 @@ class FrontKinematics(NewtFmuBase):
         self.theta1 = pose.theta1
         self.theta3 = pose.theta3
         self.gamma = pose.gamma
-        self.IC_x, self.IC_y = ad.instant_centre(pose)
-        t = ad.tan_xi_F(pose, geom.yA)
+        self.IC_x, self.IC_y, t = ad.instant_centre_and_tan_xi_F(pose, geom.yA)
         self.xi_F = math.atan(t)  # = antidive.xi_F(pose, yA), without recomputing tan(xi_F)
         self.ADR = ad.adr_from_tan(t, wt, self.BR_front, self.b, self.h_g)
         self.dN_link, self.dN_spring, self.F_v, self.F_u = ad.load_split(t, self.F_f, self.dN_f)

@@ -109,12 +109,6 @@ class QuarterCar(NewtFmuBase):
         s = self._state[:4]
         self.y_v, self.y_u, self.z_v, self.z_u = s
         o = self._disc.derived_outputs(s, (self.y_g, self.F_v, self.F_u))
-        self.a_v = o.a_v
-        self.a_u = o.a_u
-        self.wheel_travel = o.wheel_travel
-        self.F_t = o.F_t
-        self.F_w = o.F_w
-        self.F_c = o.F_c
-        self.N_t = o.N_t
-        self.contact = o.contact
+        (self.a_v, self.a_u, self.wheel_travel, self.F_t, self.F_w, self.F_c, self.N_t,
+         self.contact) = o
         return s + o[:7]

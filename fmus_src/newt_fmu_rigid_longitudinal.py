@@ -102,16 +102,7 @@ class RigidLongitudinal(NewtFmuBase):
         self.x = x  # x, v are checked by propagate (finite, v >= 0)
         self.v = v
         o = lo.outputs(x, v, self.T_f, self.T_r, self.psi, self._veh)
-        self.a = o.a
-        self.N_f = o.N_f
-        self.N_r = o.N_r
-        self.dN = o.dN
-        self.dN_f = o.dN_f
-        self.F_D = o.F_D
-        self.F_f = o.F_f
-        self.F_r = o.F_r
-        self.P_f = o.P_f
-        self.P_r = o.P_r
-        self.mu_f = o.mu_f
-        self.mu_r = o.mu_r
+        # in LongitudinalOutputs' field order; F_L, R_f, R_r are not outputs of the FMU
+        (self.a, self.N_f, self.N_r, self.dN, self.dN_f, self.F_D, _, self.F_f, self.F_r, _, _,
+         self.P_f, self.P_r, self.mu_f, self.mu_r) = o
         return o

@@ -31,6 +31,7 @@ __all__ = [
     "adr_curve",
     "AdrCurve",
     "load_split",
+    "instant_centre_and_tan_xi_F",
 ]
 
 _BR_FRONT = _par.ANTIDIVE["BR_front"].value
@@ -66,10 +67,23 @@ def instant_centre(pose: Pose) -> tuple[float, float]:
         IC_y = np.where(par, np.copysign(np.inf, -pose.Ay), -pose.Ay * k)
         return IC_x, IC_y
     det, q = _cross_terms(pose.Ax, pose.Ay, pose.Bx, pose.By, pose.Cx, pose.Cy)
+    return _ic(pose.Ax, pose.Ay, det, q)
+
+
+def _ic(Ax, Ay, det, q):
+    """Scalar :func:`instant_centre` from the cross terms."""
     if det == 0.0:
-        return math.inf, math.copysign(math.inf, -pose.Ay)
+        return math.inf, math.copysign(math.inf, -Ay)
     k = q / det  # = 1 - s: IC - A = -k A, so IC_x = k Ax, IC_y = -k Ay
-    return pose.Ax * k, -pose.Ay * k
+    return Ax * k, -Ay * k
+
+
+def instant_centre_and_tan_xi_F(pose: Pose, yA: float) -> tuple[float, float, float]:
+    """``(IC_x, IC_y, tan_xi_F)`` of a scalar pose: :func:`instant_centre` and
+    :func:`tan_xi_F` from one evaluation of the cross terms (the FMU's every step)."""
+    Ax, Ay = pose.Ax, pose.Ay
+    det, q = _cross_terms(Ax, Ay, pose.Bx, pose.By, pose.Cx, pose.Cy)
+    return (*_ic(Ax, Ay, det, q), _tan(pose, yA, det, q))
 
 
 def _tan_xi_unchecked(pose, yA: float):
@@ -102,6 +116,11 @@ def tan_xi_F(pose, yA: float):
                 f"Ax = {pose.Ax[i]:.5f} m, cross(A-C, B-C) = {q[i]:.3e} m^2",
                 float(pose.wheel_travel[i]))
         return (-pose.Ay + yA * det / q) / pose.Ax
+    return _tan(pose, yA, det, q)
+
+
+def _tan(pose, yA, det, q):
+    """Scalar :func:`tan_xi_F` from the cross terms."""
     if pose.Ax == 0.0 or q == 0.0:
         raise GeometryError(
             f"anti-dive line undefined at wheel_travel = {pose.wheel_travel:+.4f} m: "

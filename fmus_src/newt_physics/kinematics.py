@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Mapping, NamedTuple, Union
 
 import numpy as np
@@ -305,10 +304,15 @@ def closure_margin(sw: Sweep, geom: Geometry) -> np.ndarray:
                               sw.L_d - abs(geom.L2 - geom.L3)])
 
 
-@lru_cache(maxsize=64)
 def ride_height_pose(geom: Geometry) -> Pose:
-    """Pose at ride height (wheel_travel = 0), cached per geometry."""
-    return solve(geom, 0.0)
+    """Pose at ride height (wheel_travel = 0), cached on the geometry (an attribute outside its
+    fields: the FMU reads it every step, where hashing the geometry for a cache would cost more
+    than the lookup)."""
+    pose = geom.__dict__.get("_ride_pose")
+    if pose is None:
+        pose = solve(geom, 0.0)
+        object.__setattr__(geom, "_ride_pose", pose)
+    return pose
 
 
 class GlobalPoints(NamedTuple):

@@ -139,7 +139,7 @@ class LiftOffStepping:
     """The lift-off stepping of a model's ``Discretisation`` (see the module docstring).
 
     The model sets ``contacts`` (its :class:`Contact` tuple), ``detect_dt`` and ``_stacks = {}``
-    (the cache of :meth:`_stack_for`) and implements:
+    (the cache of :meth:`_stack_for`, and of the sub-step count per step size) and implements:
 
     * ``_mode_inputs(u, mode)``: the mode's flow inputs from the held inputs ``u`` (an airborne
       tyre's constant force ``N_t0`` enters as an input);
@@ -185,17 +185,27 @@ class LiftOffStepping:
 
     def _step_lift_off(self, x, u, dt: float):
         """State after ``dt`` with the held inputs ``u``, every contact change located."""
-        n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
+        stacks = self._stacks
+        n = stacks.get(dt)  # the sub-step count of a step size, beside its (h, mode) stacks
+        if n is None:
+            n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
+            if len(stacks) > 64:
+                stacks.clear()
+            stacks[dt] = n
         h = dt / n
         contacts = self.contacts
         mode = mode_of(contacts, x, u)
         resolves = switches = 0
+        v = None  # the mode's inputs, matrices and boundaries: set again after a mode change
         for _ in range(n):
-            v = self._mode_inputs(u, mode)
-            M, G = self._stack_for(h, mode)
+            if v is None:
+                v = self._mode_inputs(u, mode)
+                M, G = self._stack_for(h, mode)
+                bounds = [(pos, road, gap0, air)
+                          for (pos, _, road, gap0), air in zip(contacts, mode, strict=True)]
             new = self._end(M, x, v)
             crossed = False  # a tyre beyond its boundary at all at the end (gap(), inline)
-            for (pos, _, road, gap0), air in zip(contacts, mode, strict=True):
+            for pos, road, gap0, air in bounds:
                 g = new[pos] - u[road] - gap0
                 if (g < 0.0) if air else (g > 0.0):
                     crossed = True
@@ -208,6 +218,7 @@ class LiftOffStepping:
                 switches += k
                 if switches > self.MAX_SWITCHES:
                     raise WorkLimitError(too_many_switches(self.MAX_SWITCHES, dt))
+                v = None
             x = new
         return x
 

@@ -179,8 +179,12 @@ def normal_loads(a: float, v: float, psi: float, veh: VehicleParams) -> tuple[fl
     v : speed, m/s (sets drag and lift)
     psi : road incline, rad (positive uphill)
     """
-    F_D = drag(v, veh)
-    F_L = lift(v, veh)
+    return _normal_loads(a, psi, drag(v, veh), lift(v, veh), veh)
+
+
+def _normal_loads(a: float, psi: float, F_D: float, F_L: float,
+                  veh: VehicleParams) -> tuple[float, float]:
+    """:func:`normal_loads` from the aerodynamic forces at hand (:func:`outputs` has them)."""
     mg = veh.m * veh.g
     c, s = math.cos(psi), math.sin(psi)
     dN = veh.m * a * veh.h_g / veh.b
@@ -362,7 +366,9 @@ def outputs(x: float, v: float, T_f: float, T_r: float, psi: float,
         F_D, F_L, F_f, F_r, R_f, R_r, P_f, P_r = T v / r_t, mu_f = F_f/N_f, mu_r = F_r/N_r.
     """
     a = acceleration(v, T_f, T_r, psi, veh)
-    N_f, N_r = normal_loads(a, v, psi, veh)
+    F_D = drag(v, veh)
+    F_L = lift(v, veh)
+    N_f, N_r = _normal_loads(a, psi, F_D, F_L, veh)
     r_t = veh.r_t
     if v > 0.0 or a > 0.0:
         F_f, F_r = T_f / r_t, T_r / r_t
@@ -384,8 +390,7 @@ def outputs(x: float, v: float, T_f: float, T_r: float, psi: float,
         F_r = drive_r - s * B_r
         R_f, R_r = s * Rc_f, s * Rc_r
     N_f0 = veh.m * veh.g * (veh.b - veh.x_g) / veh.b
-    F_D = drag(v, veh)
     # positional: this runs every co-simulation step (field order as in LongitudinalOutputs)
     return LongitudinalOutputs(a, N_f, N_r, veh.m * a * veh.h_g / veh.b, N_f - N_f0, F_D,
-                               lift(v, veh), F_f, F_r, R_f, R_r, T_f * v / r_t, T_r * v / r_t,
+                               F_L, F_f, F_r, R_f, R_r, T_f * v / r_t, T_r * v / r_t,
                                _ratio(F_f, N_f), _ratio(F_r, N_r))

@@ -209,11 +209,10 @@ def derived_outputs(p: QuarterCarParams, state, inputs, tyre_lift_off: bool = Fa
     F_c = p.c_w * (z_v - z_u)
     F_t = _tyre_force(p, y_u, y_g, tyre_lift_off, N_t0)
     N_t = N_t0 - F_t
+    # positional (a_v, a_u, wheel_travel, F_t, F_w, F_c, N_t, contact): this runs every step
     return DerivedOutputs(
-        a_v=(-F_w - F_c + F_v) / p.m_v,
-        a_u=(F_w + F_c - F_t + F_u) / p.m_u,
-        wheel_travel=y_v - y_u, F_t=F_t, F_w=F_w, F_c=F_c, N_t=N_t,
-        contact=(N_t > 0.0) if tyre_lift_off else (N_t0 - p.k_t * (y_u - y_g) > 0.0))
+        (-F_w - F_c + F_v) / p.m_v, (F_w + F_c - F_t + F_u) / p.m_u, y_v - y_u, F_t, F_w, F_c,
+        N_t, (N_t > 0.0) if tyre_lift_off else (N_t0 - p.k_t * (y_u - y_g) > 0.0))
 
 
 def energy(p: QuarterCarParams, state, y_g: float) -> float:

@@ -19,7 +19,10 @@ Table 2, whole command: ``python -m newt_cosim sweep SPEC --out DIR --quiet --no
 --max-workers W`` timed as a process (start-up, cluster, sampling, runs, table), ``--whole``
 (native) and ``--whole-python`` runs. With ``--baseline DIR`` (a checkout of other code, put
 first on ``PYTHONPATH``) each round times both, alternating which goes first, and reports
-the ratio per pair.
+the ratio per pair. ``--python-baseline SSP`` is a PythonFMU SSP of other FMUs (built by
+the baseline's ``build_fmus.py``): it adds a steady-state row ``pythonfmu-base`` (this
+checkout's master on those FMUs, alternating with the other rows, so the two PythonFMU rows
+compare the FMUs alone) and is the SSP of the baseline's whole PythonFMU command.
 
 SSPs and rounds alternate, so a host whose load moves (a shared 2-core VM) moves both sides of
 every comparison; the spread (min-max over rounds) is printed next to the median. Run
@@ -27,7 +30,7 @@ every comparison; the spread (min-max over rounds) is printed next to the median
 
     python -m newt_cosim.bench.study [--rounds 3] [--workers 2] [--runs 400]
         [--python-runs 60] [--whole 1000] [--whole-python 100] [--baseline DIR]
-        [--native SSP] [--python SSP] [--json FILE]
+        [--native SSP] [--python SSP] [--python-baseline SSP] [--json FILE]
 """
 
 from __future__ import annotations
@@ -150,18 +153,28 @@ def main(argv=None) -> int:
     ap.add_argument("--whole-python", type=int, default=0)
     ap.add_argument("--baseline", default=None, metavar="DIR",
                     help="also time the whole command with this checkout first on PYTHONPATH")
+    ap.add_argument("--python-baseline", default=None, metavar="SSP",
+                    help="PythonFMU SSP of the baseline's FMUs: a steady-state row of its own "
+                         "and the baseline's whole PythonFMU command")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
-    for p in (args.native, args.python):
-        if not Path(p).is_file():
+    for p in (args.native, args.python, args.python_baseline):
+        if p is not None and not Path(p).is_file():
             print(f"error: SSP {p} not found (python build_fmus.py builds build/ssp)",
                   file=sys.stderr)
             return 2
     ssps = {"native": (args.native, args.runs, args.whole),
             "pythonfmu": (args.python, args.python_runs, args.whole_python)}
+    if args.python_baseline:
+        ssps["pythonfmu-base"] = (args.python_baseline, args.python_runs, 0)
     tmp = tempfile.mkdtemp(prefix="bench_study_")
     specs = {k: _spec(tmp, p, n, k) for k, (p, n, _) in ssps.items() if n}
     wspecs = {k: _spec(tmp, p, w, k + "-whole") for k, (p, _, w) in ssps.items() if w}
+    # the baseline's whole command runs on its own PythonFMU SSP when one is given
+    bspecs = dict(wspecs)
+    if args.python_baseline and "pythonfmu" in wspecs:
+        bspecs["pythonfmu"] = _spec(tmp, args.python_baseline, args.whole_python,
+                                    "pythonfmu-base-whole")
     from dask.distributed import Client
 
     load0 = os.getloadavg()
@@ -185,18 +198,19 @@ def main(argv=None) -> int:
                 sides = [("current", None)] + ([("baseline", args.baseline)]
                                                if args.baseline else [])
                 for who, path in (sides if i % 2 == 0 else sides[::-1]):
-                    wrows[k, who].append(whole(wspecs[k], args.workers, path))
+                    spec = bspecs[k] if who == "baseline" else wspecs[k]
+                    wrows[k, who].append(whole(spec, args.workers, path))
     finally:
         client.close()
         cluster.close()
     load1 = os.getloadavg()
     print(f"Study throughput, {args.workers} workers, {args.rounds} rounds, median (min-max); "
           f"load average {load0[0]:.1f} before, {load1[0]:.1f} after")
-    print(f"{'SSP':10} {'runs':>5} {'batch':>5} {'runs/s':>18} {'in-worker ms':>18} "
+    print(f"{'SSP':14} {'runs':>5} {'batch':>5} {'runs/s':>18} {'in-worker ms':>18} "
           f"{'stepping ms':>16} {'floor runs/s':>19} {'share':>6}")
     for k, rs in rows.items():
         share = statistics.median(r["runs_per_s"] / r["floor_runs_per_s"] for r in rs)
-        print(f"{k:10} {rs[0]['runs']:5d} {rs[0]['batch_size']:5d} "
+        print(f"{k:14} {rs[0]['runs']:5d} {rs[0]['batch_size']:5d} "
               f"{_spread([r['runs_per_s'] for r in rs]):>18} "
               f"{_spread([r['in_worker_ms'] for r in rs]):>18} "
               f"{_spread([r['stepping_ms'] for r in rs], '{:.2f}'):>16} "
