@@ -9,8 +9,9 @@ directly). From that list this base class
   UnitDefinitions, units on every Real, min/max, ModelStructure Outputs *with* ``dependencies``
   and InitialUnknowns, DefaultExperiment and the model metadata; plain pythonfmu omits most of
   this,
-* serves get/set with a lean hot path: a Real get is one ``attrgetter`` call and a Real set
-  one instance-dict update per list of value references (both cached per list, checked once),
+* serves get/set with a lean hot path: a Real get is one ``attrgetter`` call per list of value
+  references, a Real set one ``setattr`` per value (names cached per list, checked once; never
+  through the instance ``__dict__``, which would slow every later attribute access),
 * recomputes direct-feedthrough outputs when an input was set since the last evaluation
   (an output read after ``fmi2SetReal`` reflects the new inputs, as FMI requires),
 * saves and restores the *complete* state (``canGetAndSetFMUstate``/``canSerializeFMUstate``):
@@ -142,9 +143,6 @@ class NewtFmuBase(Fmi2Slave):
         if len(set(names)) != len(names):
             raise ValueError(f"{cls.__name__}: duplicate variable names")
         for v in cls.VARIABLES:
-            if hasattr(cls, v.name):  # set_real writes the instance dict: no class attribute
-                raise ValueError(f"{cls.__name__}.{v.name}: the variable name is an attribute "
-                                 "of the class")
             if v.type == "Real" and v.unit not in UNITS:
                 raise ValueError(f"{cls.__name__}.{v.name}: unit '{v.unit}' is not defined")
             setattr(self, v.name, v.start if v.start is not None else _zero(v.type))
@@ -434,13 +432,18 @@ class NewtFmuBase(Fmi2Slave):
         if self._dirty:
             self._refresh()
         key = tuple(vrs)
-        getter = self._real_getters.get(key)
-        if getter is None:
+        entry = self._real_getters.get(key)
+        if entry is None:
             names = self._real_get
             if not all(vr in names for vr in key):
                 return self._bad_access(vrs, "Real", False, 0.0)
-            getter = _cache(self._real_getters, key, _list_getter([names[vr] for vr in key]))
-        return getter(self)
+            if not key:
+                return []
+            # (getter, one name): attrgetter returns the bare value of one name, else a tuple
+            entry = _cache(self._real_getters, key,
+                           (operator.attrgetter(*(names[vr] for vr in key)), len(key) == 1))
+        get, single = entry
+        return [get(self)] if single else list(get(self))
 
     def set_real(self, vrs, values):
         key = tuple(vrs)
@@ -457,8 +460,8 @@ class NewtFmuBase(Fmi2Slave):
                 self._dirty = True
                 return
             names = _cache(self._real_setters, key, tuple(table[vr] for vr in key))
-        # the variables are plain instance attributes (no descriptors): one dict update
-        self.__dict__.update(zip(names, values, strict=True))
+        for name, value in zip(names, values, strict=True):
+            setattr(self, name, value)
         self._dirty = True
 
     def _get_typed(self, vrs, vtype, conv):
@@ -667,17 +670,6 @@ def _getter(names):
     if len(names) > 1:
         return operator.attrgetter(*names)
     return lambda obj, _n=tuple(names): tuple(getattr(obj, n) for n in _n)
-
-
-def _list_getter(names):
-    """``obj -> list`` of the attributes ``names`` (PythonFMU reads the result as a list)."""
-    if len(names) > 1:
-        get = operator.attrgetter(*names)
-        return lambda obj: list(get(obj))
-    if names:
-        name = names[0]
-        return lambda obj: [getattr(obj, name)]
-    return lambda obj: []
 
 
 # a master passes the same few reference lists every step; a host that passes ever new ones

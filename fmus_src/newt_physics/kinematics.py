@@ -308,7 +308,7 @@ def ride_height_pose(geom: Geometry) -> Pose:
     """Pose at ride height (wheel_travel = 0), cached on the geometry (an attribute outside its
     fields: the FMU reads it every step, where hashing the geometry for a cache would cost more
     than the lookup)."""
-    pose = geom.__dict__.get("_ride_pose")
+    pose = getattr(geom, "_ride_pose", None)  # not geom.__dict__: it slows every field read
     if pose is None:
         pose = solve(geom, 0.0)
         object.__setattr__(geom, "_ride_pose", pose)
