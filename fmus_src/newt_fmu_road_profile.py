@@ -86,8 +86,5 @@ class RoadProfile(NewtFmuBase):
         pass
 
     def _evaluate(self):
-        x = float(self.x)
-        prof = self._profile
-        y = self.y_g = prof(x)
-        d = self.slope = prof.slope(x)
-        return (y, d)
+        values = self.y_g, self.slope = self._profile.height_and_slope(float(self.x))
+        return values

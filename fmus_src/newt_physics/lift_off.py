@@ -210,7 +210,8 @@ class LiftOffStepping:
                 if (g < 0.0) if air else (g > 0.0):
                     crossed = True
                     break
-            if crossed or self._sampled(G, x, v):
+            if crossed or (G.test(*x, *v) if type(x) is tuple and type(v) is tuple
+                           else self._sampled(G, x, v)):
                 resolves += 1
                 if resolves > self.MAX_RESOLVES:
                     raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))

@@ -111,6 +111,11 @@ class VehicleParams:
             # k < 0 would mean the air pushes the vehicle forward harder the faster it goes.
             raise ParameterError("C_L", self.C_L, f"must satisfy C_R*C_L <= C_D = {self.C_D:g} "
                                  "(net aerodynamic force must oppose motion)")
+        # the input-free terms of riccati_coefficients (outside the fields: not compared,
+        # not parameters), computed once instead of twice per co-simulation step
+        object.__setattr__(self, "_r_t_m", self.r_t * self.m)
+        object.__setattr__(self, "_k", self.rho * self.A * (self.C_D - self.C_R * self.C_L)
+                           / (2.0 * self.m))
 
     @classmethod
     def from_mapping(cls, p: Mapping[str, float]) -> "VehicleParams":
@@ -237,9 +242,9 @@ def inverse(v: float, a: float, psi: float, veh: VehicleParams,
 def riccati_coefficients(T_f: float, T_r: float, psi: float,
                          veh: VehicleParams) -> tuple[float, float]:
     """``(a0, k)`` of the rolling equation of motion ``dv/dt = a0 - k v^2`` (module docstring)."""
-    a0 = (T_f + T_r) / (veh.r_t * veh.m) - veh.g * (veh.C_R * math.cos(psi) + math.sin(psi))
-    k = veh.rho * veh.A * (veh.C_D - veh.C_R * veh.C_L) / (2.0 * veh.m)
-    return a0, k
+    # veh._r_t_m = r_t m, veh._k = rho A (C_D - C_R C_L) / (2 m) (VehicleParams.__post_init__)
+    a0 = (T_f + T_r) / veh._r_t_m - veh.g * (veh.C_R * math.cos(psi) + math.sin(psi))
+    return a0, veh._k
 
 
 def acceleration(v: float, T_f: float, T_r: float, psi: float, veh: VehicleParams) -> float:

@@ -43,6 +43,11 @@ class Profile:
             return self._dy(float(x))
         return self._DY(np.asarray(x, dtype=float))
 
+    def height_and_slope(self, x: float) -> tuple[float, float]:
+        """``(y_g, dy_g/dx)`` at a float ``x``: ``self(x), self.slope(x)`` without the array
+        dispatch (the RoadProfile FMU's every step)."""
+        return self._y(x), self._dy(x)
+
     # default array paths: loop the scalar one (subclasses override with numpy)
     def _Y(self, x):
         return np.vectorize(self._y, otypes=[float])(x)
