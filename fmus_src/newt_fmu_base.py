@@ -9,9 +9,10 @@ directly). From that list this base class
   UnitDefinitions, units on every Real, min/max, ModelStructure Outputs *with* ``dependencies``
   and InitialUnknowns, DefaultExperiment and the model metadata; plain pythonfmu omits most of
   this,
-* serves get/set with a lean hot path: a Real get is one ``attrgetter`` call per list of value
-  references, a Real set one ``setattr`` per value (names cached per list, checked once; never
-  through the instance ``__dict__``, which would slow every later attribute access),
+* serves get/set with a lean hot path: a Real get or set is one call of a function compiled for
+  its list of value references (checked once, cached per list; plain attribute loads and
+  stores, never through the instance ``__dict__``, which would slow every later attribute
+  access),
 * recomputes direct-feedthrough outputs when an input was set since the last evaluation
   (an output read after ``fmi2SetReal`` reflects the new inputs, as FMI requires),
 * saves and restores the *complete* state (``canGetAndSetFMUstate``/``canSerializeFMUstate``):
@@ -43,12 +44,14 @@ parameters), ``_initial_state``, ``_advance(t, h)`` (integrate the held inputs o
 The declaration helpers are re-exported here, so an FMU script imports everything it needs from
 this module. This module and its siblings (``newt_fmu_vars``, ``newt_fmu_xml``,
 ``newt_fmu_exit``) are copied into every FMU under unique names by ``build_fmus.py``; they keep
-no mutable module-level state and import nothing of the project but ``newt_physics.units``.
+no mutable module-level state (but the table of compiled get/set accessors, pure functions of
+variable names) and import nothing of the project but ``newt_physics.units``.
 """
 
 from __future__ import annotations
 
 import json
+import keyword
 import math
 import operator
 import sys
@@ -432,23 +435,18 @@ class NewtFmuBase(Fmi2Slave):
         if self._dirty:
             self._refresh()
         key = tuple(vrs)
-        entry = self._real_getters.get(key)
-        if entry is None:
+        get = self._real_getters.get(key)
+        if get is None:
             names = self._real_get
             if not all(vr in names for vr in key):
                 return self._bad_access(vrs, "Real", False, 0.0)
-            if not key:
-                return []
-            # (getter, one name): attrgetter returns the bare value of one name, else a tuple
-            entry = _cache(self._real_getters, key,
-                           (operator.attrgetter(*(names[vr] for vr in key)), len(key) == 1))
-        get, single = entry
-        return [get(self)] if single else list(get(self))
+            get = _cache(self._real_getters, key, _accessor("get", [names[vr] for vr in key]))
+        return get(self)
 
     def set_real(self, vrs, values):
         key = tuple(vrs)
-        names = self._real_setters.get(key)
-        if names is None:
+        put = self._real_setters.get(key)
+        if put is None:
             table = self._real_set
             if not all(vr in table for vr in key):
                 # the values up to the bad reference are set, then the error is latched
@@ -459,9 +457,12 @@ class NewtFmuBase(Fmi2Slave):
                     self._bad_access(vrs, "Real", True, 0.0)
                 self._dirty = True
                 return
-            names = _cache(self._real_setters, key, tuple(table[vr] for vr in key))
-        for name, value in zip(names, values, strict=True):
-            setattr(self, name, value)
+            put = _cache(self._real_setters, key, _accessor("set", [table[vr] for vr in key]))
+        if type(values) is list and len(values) == len(key):  # what PythonFMU passes
+            put(self, values)
+        else:  # as the compiled setter's loop would: a length mismatch raises after a prefix
+            for name, value in zip(put.names, values, strict=True):
+                setattr(self, name, value)
         self._dirty = True
 
     def _get_typed(self, vrs, vtype, conv):
@@ -675,6 +676,37 @@ def _getter(names):
 # a master passes the same few reference lists every step; a host that passes ever new ones
 # (one variable at a time, or random) must not grow the tables without bound
 _CACHE_MAX = 256
+# compiled accessors by (kind, names): pure functions of the names, shared by every instance
+# (the one module-level table; it holds no instance's values)
+_ACCESSORS: dict = {}
+
+
+def _accessor(kind: str, names):
+    """``get(obj) -> [obj.a, obj.b, ..]`` or ``set(obj, values)`` (``obj.a, obj.b, .. = values``)
+    of the attributes ``names``, compiled once: attribute loads and stores in bytecode cost a
+    fraction of ``getattr``/``setattr`` calls. Names that are not identifiers go through
+    ``getattr``/``setattr``."""
+    names = tuple(names)
+    fn = _ACCESSORS.get((kind, names))
+    if fn is not None:
+        return fn
+    if not all(n.isidentifier() and not keyword.iskeyword(n) for n in names) or not names:
+        if kind == "get":
+            def fn(obj, _names=names):
+                return [getattr(obj, n) for n in _names]
+        else:
+            def fn(obj, values, _names=names):
+                for n, v in zip(_names, values, strict=True):
+                    setattr(obj, n, v)
+    else:
+        attrs = ", ".join(f"obj.{n}" for n in names)
+        source = (f"def get(obj):\n    return [{attrs}]\n" if kind == "get" else
+                  f"def set(obj, values):\n    {attrs}, = values\n")
+        namespace: dict = {}
+        exec(compile(source, f"<newt_fmu_base {kind}>", "exec"), {}, namespace)
+        fn = namespace[kind]
+    fn.names = names
+    return _cache(_ACCESSORS, (kind, names), fn)
 
 
 def _cache(table: dict, key, value):
