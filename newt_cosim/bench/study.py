@@ -19,7 +19,10 @@ Table 2, whole command: ``python -m newt_cosim sweep SPEC --out DIR --quiet --no
 --max-workers W`` timed as a process (start-up, cluster, sampling, runs, table), ``--whole``
 (native) and ``--whole-python`` runs. With ``--baseline DIR`` (a checkout of other code, put
 first on ``PYTHONPATH``) each round times both, alternating which goes first, and reports
-the ratio per pair. ``--python-baseline SSP`` is a PythonFMU SSP of other FMUs (built by
+the ratio per pair (of wall and of CPU time: the CPU time of the whole process tree, which
+a busy shared machine moves far less than the wall time). Table 3 is the CPU time per run in
+the workers (stepping thread, whole run), measured with the stepping floor.
+``--python-baseline SSP`` is a PythonFMU SSP of other FMUs (built by
 the baseline's ``build_fmus.py``): it adds a steady-state row ``pythonfmu-base`` (this
 checkout's master on those FMUs, alternating with the other rows, so the two PythonFMU rows
 compare the FMUs alone) and is the SSP of the baseline's whole PythonFMU command.
@@ -81,26 +84,42 @@ def _spec(folder, system, runs, name):
     return path
 
 
-def stepping_time(spec_path, n: int = 10) -> float:
-    """Median wall time of the stepping alone of one run, s (module docstring)."""
+def run_costs(spec_path, n: int = 10) -> dict:
+    """Medians over ``n`` runs on kept instances (the first, which loads the FMUs, not
+    counted): wall and CPU time of the stepping alone of one run, CPU time of the whole run
+    (``app.expand`` and ``simulate``), s. CPU times: of the stepping thread
+    (``time.thread_time`` at the first and the last progress tick, which the run thread
+    calls), of the process for the whole run; on a machine shared with other jobs they move
+    far less than wall times."""
     from newt_cosim.study import plan_runs
     from newt_cosim.study_newt.application import APPLICATION as app
     from orchestrator import simulate
     from orchestrator.reuse import RunCache
 
     tasks = plan_runs(load_study(spec_path, "newt"))[:n + 1]
-    out = []
+    wall, cpu, run_cpu = [], [], []
     with RunCache() as cache:
         for i, task in enumerate(tasks):
+            c0 = time.process_time()
             plan = app.expand(task["run"])
             ticks = []
             simulate(task["system"], cache=cache, raise_on_failure=True,
-                     progress=lambda f, ticks=ticks: ticks.append((time.perf_counter(), f)),
+                     progress=lambda f, ticks=ticks: ticks.append(
+                         (time.perf_counter(), time.thread_time(), f)),
                      **plan.simulate)
-            (t1, f1), (t2, f2) = ticks[0], ticks[-1]
+            c1 = time.process_time()
+            (t1, u1, f1), (t2, u2, f2) = ticks[0], ticks[-1]
             if i:       # the first run loads the FMUs
-                out.append((t2 - t1) / (f2 - f1))
-    return statistics.median(out)
+                wall.append((t2 - t1) / (f2 - f1))
+                cpu.append((u2 - u1) / (f2 - f1))
+                run_cpu.append(c1 - c0)
+    return {"stepping_s": statistics.median(wall), "stepping_cpu_s": statistics.median(cpu),
+            "run_cpu_s": statistics.median(run_cpu)}
+
+
+def stepping_time(spec_path, n: int = 10) -> float:
+    """Median wall time of the stepping alone of one run, s (module docstring)."""
+    return run_costs(spec_path, n)["stepping_s"]
 
 
 def steady(client, spec_path, workers) -> dict:
@@ -117,12 +136,20 @@ def steady(client, spec_path, workers) -> dict:
             "batch_size": res.timing.get("batch_size", 1), "workers": workers}
 
 
-def whole(spec_path, workers, pythonpath=None) -> float:
-    """Wall time of the whole ``python -m newt_cosim sweep`` process, s."""
+def whole(spec_path, workers, pythonpath=None) -> tuple[float, float]:
+    """Wall time and CPU time (the process and every process it waited for: its cluster's
+    workers) of the whole ``python -m newt_cosim sweep`` process, s."""
+    import resource
+
     env = dict(os.environ)
     if pythonpath:
         env["PYTHONPATH"] = os.pathsep.join([str(pythonpath), env.get("PYTHONPATH", "")])
+    def children_cpu():
+        ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return ru.ru_utime + ru.ru_stime
+
     with tempfile.TemporaryDirectory() as d:
+        c = children_cpu()
         t = time.perf_counter()
         # run from the empty folder: ``python -m`` puts the working directory first on the
         # module path, before PYTHONPATH, and a checkout there would shadow the baseline
@@ -130,10 +157,11 @@ def whole(spec_path, workers, pythonpath=None) -> float:
                                "--out", "out", "--quiet", "--no-plots", "--max-workers",
                                str(workers)], env=env, cwd=d, capture_output=True, text=True)
         wall = time.perf_counter() - t
+        cpu = children_cpu() - c
     if proc.returncode != 0:
         raise RuntimeError(f"sweep {spec_path} ({pythonpath or 'this checkout'}) exited "
                            f"{proc.returncode}: {proc.stderr.strip()[-500:]}")
-    return wall
+    return wall, cpu
 
 
 def _spread(xs, fmt="{:.1f}"):
@@ -185,13 +213,17 @@ def main(argv=None) -> int:
     rows = {k: [] for k in specs}
     wrows = {(k, who): [] for k in wspecs for who in (["current"] + (["baseline"] if
                                                                          args.baseline else []))}
+    wcpu = {key: [] for key in wrows}
     try:
         for i in range(max(1, args.rounds)):
             order = list(specs) if i % 2 == 0 else list(specs)[::-1]
             for k in order:
                 r = steady(client, specs[k], args.workers)
-                per_worker = client.run(stepping_time, str(specs[k]))
-                r["stepping_ms"] = 1e3 * statistics.median(per_worker.values())
+                per_worker = list(client.run(run_costs, str(specs[k])).values())
+                for key, name in (("stepping_ms", "stepping_s"),
+                                  ("stepping_cpu_ms", "stepping_cpu_s"),
+                                  ("run_cpu_ms", "run_cpu_s")):
+                    r[key] = 1e3 * statistics.median(c[name] for c in per_worker)
                 r["floor_runs_per_s"] = args.workers / (r["stepping_ms"] / 1e3)
                 rows[k].append(r)
             for k in wspecs:
@@ -199,7 +231,9 @@ def main(argv=None) -> int:
                                                if args.baseline else [])
                 for who, path in (sides if i % 2 == 0 else sides[::-1]):
                     spec = bspecs[k] if who == "baseline" else wspecs[k]
-                    wrows[k, who].append(whole(spec, args.workers, path))
+                    wall, cpu = whole(spec, args.workers, path)
+                    wrows[k, who].append(wall)
+                    wcpu[k, who].append(cpu)
     finally:
         client.close()
         cluster.close()
@@ -215,23 +249,30 @@ def main(argv=None) -> int:
               f"{_spread([r['in_worker_ms'] for r in rs]):>18} "
               f"{_spread([r['stepping_ms'] for r in rs], '{:.2f}'):>16} "
               f"{_spread([r['floor_runs_per_s'] for r in rs], '{:.0f}'):>19} {share:6.2f}")
+    print(f"\nCPU per run in the workers, ms (kept instances, serial), median (min-max)\n"
+          f"{'SSP':14} {'stepping CPU':>22} {'whole run CPU':>22}")
+    for k, rs in rows.items():
+        print(f"{k:14} {_spread([r['stepping_cpu_ms'] for r in rs], '{:.2f}'):>22} "
+              f"{_spread([r['run_cpu_ms'] for r in rs], '{:.2f}'):>22}")
     if wrows:
         print("\nWhole `python -m newt_cosim sweep` command (s, median (min-max))")
         for (k, who), ws in wrows.items():
             n = ssps[k][2]
             print(f"  {k:10} {who:9} {n:6d} runs  {_spread(ws, '{:.2f}')} s  "
-                  f"{_spread([n / w for w in ws])} runs/s")
+                  f"{_spread([n / w for w in ws])} runs/s; CPU {_spread(wcpu[k, who])} s")
         if args.baseline:
             for k in wspecs:
-                ratios = [b / c for b, c in zip(wrows[k, "baseline"], wrows[k, "current"],
-                                                strict=True)]
-                print(f"  {k:10} baseline / current per pair: "
-                      f"{', '.join(f'{x:.2f}x' for x in ratios)}; median "
-                      f"{statistics.median(ratios):.2f}x")
+                for what, table in (("wall", wrows), ("CPU", wcpu)):
+                    ratios = [b / c for b, c in zip(table[k, "baseline"], table[k, "current"],
+                                                    strict=True)]
+                    print(f"  {k:10} baseline / current per pair, {what}: "
+                          f"{', '.join(f'{x:.2f}x' for x in ratios)}; median "
+                          f"{statistics.median(ratios):.2f}x")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(
             {"steady": rows, "whole": {f"{k}/{w}": v for (k, w), v in wrows.items()},
+             "whole_cpu": {f"{k}/{w}": v for (k, w), v in wcpu.items()},
              "load": [load0, load1], "args": vars(args)}, indent=2))
     return 0
 
