@@ -117,11 +117,6 @@ def run_costs(spec_path, n: int = 10) -> dict:
             "run_cpu_s": statistics.median(run_cpu)}
 
 
-def stepping_time(spec_path, n: int = 10) -> float:
-    """Median wall time of the stepping alone of one run, s (module docstring)."""
-    return run_costs(spec_path, n)["stepping_s"]
-
-
 def steady(client, spec_path, workers) -> dict:
     """One study on the warm cluster: runs/s of its dispatch, in-worker time per run."""
     study = load_study(spec_path, "newt")

@@ -107,6 +107,8 @@ def test_study_benchmark_prints_both_tables(bench_ssp, tmp_path, capsys):
         assert row["runs"] == n and row["runs_per_s"] > 0, row
         assert row["in_worker_ms"] > 0 and row["stepping_ms"] > 0, row
         assert row["floor_runs_per_s"] == pytest.approx(1e3 / row["stepping_ms"]), row
+        assert row["stepping_cpu_ms"] > 0 and row["run_cpu_ms"] > 0, row
     (wall,) = res["whole"]["native/current"]
-    assert wall > 0
+    (cpu,) = res["whole_cpu"]["native/current"]
+    assert wall > 0 and cpu > 0
     assert "Study throughput" in text and "Whole `python -m newt_cosim sweep` command" in text
