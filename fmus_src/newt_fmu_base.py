@@ -9,7 +9,10 @@ directly). From that list this base class
   UnitDefinitions, units on every Real, min/max, ModelStructure Outputs *with* ``dependencies``
   and InitialUnknowns, DefaultExperiment and the model metadata; plain pythonfmu omits most of
   this,
-* serves get/set with a lean hot path (one ``getattr``/``setattr`` per value, no type dispatch),
+* serves get/set with a lean hot path: a Real get or set is one call of a function compiled for
+  its list of value references (checked once, cached per list; plain attribute loads and
+  stores, never through the instance ``__dict__``, which would slow every later attribute
+  access),
 * recomputes direct-feedthrough outputs when an input was set since the last evaluation
   (an output read after ``fmi2SetReal`` reflects the new inputs, as FMI requires),
 * saves and restores the *complete* state (``canGetAndSetFMUstate``/``canSerializeFMUstate``):
@@ -41,12 +44,14 @@ parameters), ``_initial_state``, ``_advance(t, h)`` (integrate the held inputs o
 The declaration helpers are re-exported here, so an FMU script imports everything it needs from
 this module. This module and its siblings (``newt_fmu_vars``, ``newt_fmu_xml``,
 ``newt_fmu_exit``) are copied into every FMU under unique names by ``build_fmus.py``; they keep
-no mutable module-level state and import nothing of the project but ``newt_physics.units``.
+no mutable module-level state (but the table of compiled get/set accessors, pure functions of
+variable names) and import nothing of the project but ``newt_physics.units``.
 """
 
 from __future__ import annotations
 
 import json
+import keyword
 import math
 import operator
 import sys
@@ -168,6 +173,10 @@ class NewtFmuBase(Fmi2Slave):
         self._set_names = self._set_before
         self._real_get = self._get_names["Real"]
         self._real_set = self._set_names["Real"]
+        # per tuple of value references as a master passes them every step: one C call that
+        # reads them all (get), the names to write (set; cleared when the settable set changes)
+        self._real_getters = {}
+        self._real_setters = {}
         self._outputs = tuple(v.name for v in cls.VARIABLES
                               if v.causality in ("output", "calculatedParameter")
                               and v.type == "Real")
@@ -272,6 +281,7 @@ class NewtFmuBase(Fmi2Slave):
         self._mode = mode
         self._set_names = getattr(self, _SET_TABLES[mode])
         self._real_set = self._set_names["Real"]
+        self._real_setters = {}
 
     def _forbidden(self, call: str):
         """A call the FMI 2.0 CS state table forbids in the current state: refused as an
@@ -287,13 +297,18 @@ class NewtFmuBase(Fmi2Slave):
         declaration names them once, so no wrapper lists them again in positional order."""
         return dict(zip(self._param_names, self._parameter_values(), strict=True))
 
+    def _parameter_key(self) -> str:
+        """The parameters as a key of the physics built from them: ``repr`` tells -0.0 from 0.0
+        (``==`` does not), as the physics may."""
+        return repr(self._parameter_values())
+
     def _do_build(self):
         self._built_for = None
         # the declared bounds first: a value outside them is named as itself, not as the
         # overflow it would cause in the physics (which then checks its own conditions)
         self._check_parameters()
         self._build()
-        self._built_for = self._parameter_values()
+        self._built_for = self._parameter_key()
 
     def _check_parameters(self):
         """Raise naming the first Real parameter that is not finite or outside its declared
@@ -324,7 +339,11 @@ class NewtFmuBase(Fmi2Slave):
         snap = self._snapshot_computed(self)
         old = self._state
         try:
-            self._do_build()
+            # the physics (and the calculated parameters) are functions of the parameters
+            # alone: built again only when they changed (a master reads outputs in
+            # initialisation mode after every set, each read initialising anew)
+            if self._built_for != self._parameter_key():
+                self._do_build()
             self._initial_state()
             self._check_outputs(self._evaluate())
             self._check_outputs()  # calculated parameters too
@@ -332,6 +351,7 @@ class NewtFmuBase(Fmi2Slave):
             for n, val in zip(self._computed, snap, strict=True):
                 setattr(self, n, val)
             self._state = old
+            self._built_for = None  # the calculated parameters restored: build again
             raise
         self._dirty = False
 
@@ -349,7 +369,9 @@ class NewtFmuBase(Fmi2Slave):
         snap = self._snapshot(self)
         try:
             self._advance(current_time, step_size)
-            self._check_outputs(self._evaluate())
+            values = self._evaluate()
+            if values is None or not _isfinite(sum(values)):  # _check_outputs' common case
+                self._check_outputs(values)
             self._dirty = False
             self._t = end
             return True
@@ -412,19 +434,35 @@ class NewtFmuBase(Fmi2Slave):
     def get_real(self, vrs):
         if self._dirty:
             self._refresh()
-        names = self._real_get
-        try:
-            return [getattr(self, names[vr]) for vr in vrs]
-        except KeyError:
-            return self._bad_access(vrs, "Real", False, 0.0)
+        key = tuple(vrs)
+        get = self._real_getters.get(key)
+        if get is None:
+            names = self._real_get
+            if not all(vr in names for vr in key):
+                return self._bad_access(vrs, "Real", False, 0.0)
+            get = _cache(self._real_getters, key, _accessor("get", [names[vr] for vr in key]))
+        return get(self)
 
     def set_real(self, vrs, values):
-        names = self._real_set
-        try:
-            for vr, value in zip(vrs, values, strict=True):
-                setattr(self, names[vr], value)
-        except KeyError:
-            self._bad_access(vrs, "Real", True, 0.0)
+        key = tuple(vrs)
+        put = self._real_setters.get(key)
+        if put is None:
+            table = self._real_set
+            if not all(vr in table for vr in key):
+                # the values up to the bad reference are set, then the error is latched
+                try:
+                    for vr, value in zip(vrs, values, strict=True):
+                        setattr(self, table[vr], value)
+                except KeyError:
+                    self._bad_access(vrs, "Real", True, 0.0)
+                self._dirty = True
+                return
+            put = _cache(self._real_setters, key, _accessor("set", [table[vr] for vr in key]))
+        if type(values) is list and len(values) == len(key):  # what PythonFMU passes
+            put(self, values)
+        else:  # as the compiled setter's loop would: a length mismatch raises after a prefix
+            for name, value in zip(put.names, values, strict=True):
+                setattr(self, name, value)
         self._dirty = True
 
     def _get_typed(self, vrs, vtype, conv):
@@ -540,7 +578,11 @@ class NewtFmuBase(Fmi2Slave):
             self._error = state["error"]
             self._set_internal(internal)
             self._enter(mode)
-            if mode in ("step", "terminated") and self._built_for != self._parameter_values():
+            if mode in ("instantiated", "init"):
+                # the calculated parameters restored may predate any build: the next
+                # initialisation builds again
+                self._built_for = None
+            elif self._built_for != self._parameter_key():
                 # physics objects from the restored parameters (deterministic); kept if
                 # unchanged so that a rollback does not recompute caches (matrix exponentials)
                 try:
@@ -619,6 +661,7 @@ class NewtFmuBase(Fmi2Slave):
 
 
 _INF = math.inf
+_isfinite = math.isfinite
 _FLOAT_MAX = sys.float_info.max
 
 
@@ -628,6 +671,50 @@ def _getter(names):
     if len(names) > 1:
         return operator.attrgetter(*names)
     return lambda obj, _n=tuple(names): tuple(getattr(obj, n) for n in _n)
+
+
+# a master passes the same few reference lists every step; a host that passes ever new ones
+# (one variable at a time, or random) must not grow the tables without bound
+_CACHE_MAX = 256
+# compiled accessors by (kind, names): pure functions of the names, shared by every instance
+# (the one module-level table; it holds no instance's values)
+_ACCESSORS: dict = {}
+
+
+def _accessor(kind: str, names):
+    """``get(obj) -> [obj.a, obj.b, ..]`` or ``set(obj, values)`` (``obj.a, obj.b, .. = values``)
+    of the attributes ``names``, compiled once: attribute loads and stores in bytecode cost a
+    fraction of ``getattr``/``setattr`` calls. Names that are not identifiers go through
+    ``getattr``/``setattr``."""
+    names = tuple(names)
+    fn = _ACCESSORS.get((kind, names))
+    if fn is not None:
+        return fn
+    if not all(n.isidentifier() and not keyword.iskeyword(n) for n in names) or not names:
+        if kind == "get":
+            def fn(obj, _names=names):
+                return [getattr(obj, n) for n in _names]
+        else:
+            def fn(obj, values, _names=names):
+                for n, v in zip(_names, values, strict=True):
+                    setattr(obj, n, v)
+    else:
+        attrs = ", ".join(f"obj.{n}" for n in names)
+        source = (f"def get(obj):\n    return [{attrs}]\n" if kind == "get" else
+                  f"def set(obj, values):\n    {attrs}, = values\n")
+        namespace: dict = {}
+        exec(compile(source, f"<newt_fmu_base {kind}>", "exec"), {}, namespace)
+        fn = namespace[kind]
+    fn.names = names
+    return _cache(_ACCESSORS, (kind, names), fn)
+
+
+def _cache(table: dict, key, value):
+    """Store ``value`` under ``key`` in a per-instance table of at most ``_CACHE_MAX`` entries."""
+    if len(table) >= _CACHE_MAX:
+        table.clear()
+    table[key] = value
+    return value
 
 
 def _zero(vtype: str):
