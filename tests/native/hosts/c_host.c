@@ -1,7 +1,7 @@
 /* c_host.c - a plain C FMI 2.0 co-simulation host, as Simulink, Dymola, OMSimulator or a C++
  * master load an FMU: dlopen/LoadLibrary, the standard's callbacks, no Python in the process.
- * Compiled with -DHOST_FMI3 it is the same host for FMI 3.0 co-simulation FMUs (GUID = the
- * instantiationToken, RESOURCE_URI = the resources folder as a path): the same loop, the same
+ * Compiled with -DHOST_FMI3 it is the same host for FMI 3.0 FMUs (GUID = the
+ * instantiationToken, RESOURCE_URI = the resources folder as a path): the same loops, the same
  * options and output, the FMI 3.0 calls.
  *
  *   c_host LIBRARY GUID RESOURCE_URI [options]
@@ -13,7 +13,7 @@
  *     -m M       memory mode: M initialised instances held at once, bytes per instance reported
  *     -e LIBRARY,GUID,RESOURCE_URI  one more FMU (own library) stepped alongside (repeatable)
  *     -K         keep the libraries loaded at exit (no dlclose/FreeLibrary)
- *     -x NX:NZ   FMI 2.0 Model Exchange: one instance with NX states and NZ event indicators
+ *     -x NX:NZ   Model Exchange: one instance with NX states and NZ event indicators
  *                integrated by forward Euler at the step size, a state event at a step end
  *                where an indicator changed sign, time events where the FMU asks; prints
  *                "events N" too
@@ -126,7 +126,22 @@ typedef struct {
     fmi3GetInt32TYPE *getInteger;
     fmi3GetBooleanTYPE *getBoolean;
     fmi3GetStringTYPE *getString;
+    /* Model Exchange (-x) */
+    fmi3InstantiateModelExchangeTYPE *instantiateME;
+    fmi3EnterEventModeTYPE *enterEventMode;
+    fmi3UpdateDiscreteStatesTYPE *updateDiscrete;
+    fmi3EnterContinuousTimeModeTYPE *enterContinuous;
+    fmi3CompletedIntegratorStepTYPE *completedStep;
+    fmi3SetTimeTYPE *setTime;
+    fmi3SetContinuousStatesTYPE *setStates;
+    fmi3GetContinuousStatesTYPE *getStates;
+    fmi3GetContinuousStateDerivativesTYPE *getDerivatives;
+    fmi3GetEventIndicatorsTYPE *getIndicators;
+    fmi3GetNominalsOfContinuousStatesTYPE *getNominals;
 } Api;
+/* the Model Exchange calls whose names differ between the versions */
+#define NAME_UPDATE "fmi3UpdateDiscreteStates"
+#define NAME_DERIVATIVES "fmi3GetContinuousStateDerivatives"
 #else
 #define FMI_PREFIX "fmi2"
 /* every FMI 2.0 co-simulation function: each must be exported */
@@ -156,8 +171,29 @@ typedef struct {
     fmi2GetIntegerTYPE *getInteger;
     fmi2GetBooleanTYPE *getBoolean;
     fmi2GetStringTYPE *getString;
+    /* Model Exchange (-x): not among ALL_FUNCTIONS (a co-simulation-only FMU lacks them) */
+    fmi2EnterEventModeTYPE *enterEventMode;
+    fmi2NewDiscreteStatesTYPE *updateDiscrete;
+    fmi2EnterContinuousTimeModeTYPE *enterContinuous;
+    fmi2CompletedIntegratorStepTYPE *completedStep;
+    fmi2SetTimeTYPE *setTime;
+    fmi2SetContinuousStatesTYPE *setStates;
+    fmi2GetContinuousStatesTYPE *getStates;
+    fmi2GetDerivativesTYPE *getDerivatives;
+    fmi2GetEventIndicatorsTYPE *getIndicators;
+    fmi2GetNominalsOfContinuousStatesTYPE *getNominals;
 } Api;
+#define NAME_UPDATE "fmi2NewDiscreteStates"
+#define NAME_DERIVATIVES "fmi2GetDerivatives"
 #endif
+
+/* what an event update tells the Model Exchange loop (fmi2EventInfo, fmi3UpdateDiscreteStates'
+ * out arguments) */
+typedef struct {
+    int again;          /* the discrete states need another update */
+    int time_defined;   /* a time event is due at time */
+    double time;
+} MeEvent;
 
 typedef struct {
     unsigned int vr;
@@ -270,22 +306,43 @@ static double heap_bytes(void)
 #ifdef HOST_FMI3
 #define LOAD(field, fn) api->field = (fmi3##fn##TYPE *)lib_sym(lib, "fmi3" #fn)
 
-static int start(const Api *api, const Options *o, const char *name, fmi2Component *c)
+/* a co-simulation instance, or a Model Exchange one if me */
+static int instantiate(const Api *api, const Options *o, const char *name, int me,
+                       fmi2Component *c)
 {
     /* the instance name is the logger's environment (FMI 3.0 passes no name) */
     static char names[16 + MAX_EXTRA][32];
     static int next;
     char *env = names[next++ % (16 + MAX_EXTRA)];
     snprintf(env, sizeof names[0], "%s", name);
-    *c = api->instantiate(name, o->guid, o->resources, fmi3False, fmi3False, fmi3False,
-                          fmi3False, NULL, 0, env, logger, NULL);
+    *c = me ? api->instantiateME(name, o->guid, o->resources, fmi3False, fmi3False, env, logger)
+            : api->instantiate(name, o->guid, o->resources, fmi3False, fmi3False, fmi3False,
+                               fmi3False, NULL, 0, env, logger, NULL);
     if (!*c) {
-        fprintf(stderr, "c_host: fmi3InstantiateCoSimulation returned NULL\n");
+        fprintf(stderr, "c_host: fmi3Instantiate%s returned NULL\n",
+                me ? "ModelExchange" : "CoSimulation");
         return 2;
     }
-    CHECK(api->enterInit(*c, fmi3False, 0.0, 0.0, fmi3False, 0.0), "fmi3EnterInitializationMode");
-    CHECK(api->exitInit(*c), "fmi3ExitInitializationMode");
     return 0;
+}
+
+static int initialise(const Api *api, fmi2Component c)
+{
+    CHECK(api->enterInit(c, fmi3False, 0.0, 0.0, fmi3False, 0.0), "fmi3EnterInitializationMode");
+    CHECK(api->exitInit(c), "fmi3ExitInitializationMode");
+    return 0;
+}
+
+static fmi3Status update_discrete(const Api *api, fmi3Instance c, MeEvent *ev)
+{
+    fmi3Boolean again, terminate, nominals, values, defined;
+    fmi3Float64 next;
+    fmi3Status st = api->updateDiscrete(c, &again, &terminate, &nominals, &values, &defined,
+                                        &next);
+    ev->again = again;
+    ev->time_defined = defined;
+    ev->time = next;
+    return st;
 }
 
 static fmi3Status do_step(const Api *api, fmi3Instance c, double t, double h)
@@ -307,18 +364,36 @@ static fmi3Status do_step(const Api *api, fmi3Instance c, double t, double h)
 
 static fmi2CallbackFunctions CALLBACKS = {logger, calloc, free, NULL, NULL};
 
-static int start(const Api *api, const Options *o, const char *name, fmi2Component *c)
+/* a co-simulation instance, or a Model Exchange one if me */
+static int instantiate(const Api *api, const Options *o, const char *name, int me,
+                       fmi2Component *c)
 {
-    *c = api->instantiate(name, fmi2CoSimulation, o->guid, o->resources, &CALLBACKS, fmi2False,
-                          fmi2False);
+    *c = api->instantiate(name, me ? fmi2ModelExchange : fmi2CoSimulation, o->guid,
+                          o->resources, &CALLBACKS, fmi2False, fmi2False);
     if (!*c) {
-        fprintf(stderr, "c_host: fmi2Instantiate returned NULL\n");
+        fprintf(stderr, "c_host: fmi2Instantiate(%s) returned NULL\n",
+                me ? "fmi2ModelExchange" : "fmi2CoSimulation");
         return 2;
     }
-    CHECK(api->setupExperiment(*c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
-    CHECK(api->enterInit(*c), "fmi2EnterInitializationMode");
-    CHECK(api->exitInit(*c), "fmi2ExitInitializationMode");
     return 0;
+}
+
+static int initialise(const Api *api, fmi2Component c)
+{
+    CHECK(api->setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
+    CHECK(api->enterInit(c), "fmi2EnterInitializationMode");
+    CHECK(api->exitInit(c), "fmi2ExitInitializationMode");
+    return 0;
+}
+
+static fmi2Status update_discrete(const Api *api, fmi2Component c, MeEvent *ev)
+{
+    fmi2EventInfo info;
+    fmi2Status st = api->updateDiscrete(c, &info);
+    ev->again = info.newDiscreteStatesNeeded;
+    ev->time_defined = info.nextEventTimeDefined;
+    ev->time = info.nextEventTime;
+    return st;
 }
 
 static fmi2Status do_step(const Api *api, fmi2Component c, double t, double h)
@@ -328,6 +403,13 @@ static fmi2Status do_step(const Api *api, fmi2Component c, double t, double h)
 #define SET_REAL(api, c, vr, n, v) (api)->setReal(c, vr, n, v)
 #define GET(api, fn, c, vr, n, v) (api)->fn(c, vr, n, v)
 #endif
+
+/* an initialised co-simulation instance */
+static int start(const Api *api, const Options *o, const char *name, fmi2Component *c)
+{
+    int rc = instantiate(api, o, name, 0, c);
+    return rc ? rc : initialise(api, *c);
+}
 
 /* set the inputs for time t, step, read every output; print them if print */
 static int step(const Api *api, const Options *o, fmi2Component c, double t, int print)
@@ -536,81 +618,73 @@ static int parse(int argc, char **argv, Options *o)
     return 0;
 }
 
-#ifndef HOST_FMI3
-#define ME_FN(T, name) T *name = (T *)lib_sym(lib, #name)
+/* the event iteration of Event Mode, then Continuous-Time Mode */
+static int me_event_iteration(const Api *api, fmi2Component c, MeEvent *ev)
+{
+    do
+        CHECK(update_discrete(api, c, ev), NAME_UPDATE);
+    while (ev->again);
+    CHECK(api->enterContinuous(c), FMI_PREFIX "EnterContinuousTimeMode");
+    return 0;
+}
 
 /* -x: one Model Exchange instance over o->steps Euler steps of o->h (the outputs read and
- * checked after every step, printed after the last) */
-static int me_run(Lib lib, const Api *api, const Options *o)
+ * checked after every step, printed after the last). The same loop for both versions: only
+ * instantiate, initialise and update_discrete differ. */
+static int me_run(const Api *api, const Options *o)
 {
-    ME_FN(fmi2EnterEventModeTYPE, fmi2EnterEventMode);
-    ME_FN(fmi2NewDiscreteStatesTYPE, fmi2NewDiscreteStates);
-    ME_FN(fmi2EnterContinuousTimeModeTYPE, fmi2EnterContinuousTimeMode);
-    ME_FN(fmi2CompletedIntegratorStepTYPE, fmi2CompletedIntegratorStep);
-    ME_FN(fmi2SetTimeTYPE, fmi2SetTime);
-    ME_FN(fmi2SetContinuousStatesTYPE, fmi2SetContinuousStates);
-    ME_FN(fmi2GetContinuousStatesTYPE, fmi2GetContinuousStates);
-    ME_FN(fmi2GetDerivativesTYPE, fmi2GetDerivatives);
-    ME_FN(fmi2GetEventIndicatorsTYPE, fmi2GetEventIndicators);
-    ME_FN(fmi2GetNominalsOfContinuousStatesTYPE, fmi2GetNominalsOfContinuousStates);
     size_t nx = (size_t)(o->me_nx - 1), nz = (size_t)o->me_nz, j;
     double x[MAX_IO + 1], dx[MAX_IO + 1], z[MAX_IO + 1], zp[MAX_IO + 1], r[MAX_IO];
-    fmi2EventInfo ev;
+    MeEvent ev;
     fmi2Boolean enter, stop;
     fmi2Component c;
     long n, events = 0;
-    int k;
-    c = api->instantiate("me", fmi2ModelExchange, o->guid, o->resources, &CALLBACKS, fmi2False,
-                         fmi2False);
-    if (!c) {
-        fprintf(stderr, "c_host: fmi2Instantiate(fmi2ModelExchange) returned NULL\n");
-        return 2;
+    int k, rc;
+    if (!api->enterEventMode || !api->updateDiscrete || !api->enterContinuous ||
+        !api->completedStep || !api->setTime || !api->setStates || !api->getStates ||
+        !api->getDerivatives || !api->getIndicators || !api->getNominals) {
+        fprintf(stderr, "c_host: -x: the FMU exports no Model Exchange functions\n");
+        return 4;
     }
-    CHECK(fmi2GetNominalsOfContinuousStates(c, x, nx), "fmi2GetNominalsOfContinuousStates");
-    CHECK(api->setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
-    CHECK(api->enterInit(c), "fmi2EnterInitializationMode");
-    CHECK(api->exitInit(c), "fmi2ExitInitializationMode");
-    do
-        CHECK(fmi2NewDiscreteStates(c, &ev), "fmi2NewDiscreteStates");
-    while (ev.newDiscreteStatesNeeded);
-    CHECK(fmi2EnterContinuousTimeMode(c), "fmi2EnterContinuousTimeMode");
-    CHECK(fmi2GetContinuousStates(c, x, nx), "fmi2GetContinuousStates");
-    CHECK(fmi2GetEventIndicators(c, zp, nz), "fmi2GetEventIndicators");
+    if ((rc = instantiate(api, o, "me", 1, &c)) != 0)
+        return rc;
+    CHECK(api->getNominals(c, x, nx), FMI_PREFIX "GetNominalsOfContinuousStates");
+    if ((rc = initialise(api, c)) != 0 || (rc = me_event_iteration(api, c, &ev)) != 0)
+        return rc;
+    CHECK(api->getStates(c, x, nx), FMI_PREFIX "GetContinuousStates");
+    CHECK(api->getIndicators(c, zp, nz), FMI_PREFIX "GetEventIndicators");
     for (n = 0; n < o->steps; n++) {
         double t = (double)n * o->h, t1 = (double)(n + 1) * o->h;
         int event = 0;
         for (k = 0; k < o->n_in; k++) {
             fmi2Real u = o->in[k].base + o->in[k].amp * sin(2.0 * 3.14159265358979323846 * t);
-            CHECK(api->setReal(c, &o->in[k].vr, 1, &u), "fmi2SetReal");
+            CHECK(SET_REAL(api, c, &o->in[k].vr, 1, &u), FMI_PREFIX "SetReal");
         }
-        CHECK(fmi2GetDerivatives(c, dx, nx), "fmi2GetDerivatives");
-        if (ev.nextEventTimeDefined && ev.nextEventTime <= t1) {
-            t1 = ev.nextEventTime > t ? ev.nextEventTime : t1;
+        CHECK(api->getDerivatives(c, dx, nx), NAME_DERIVATIVES);
+        if (ev.time_defined && ev.time <= t1) {
+            t1 = ev.time > t ? ev.time : t1;
             event = 1;
         }
         for (j = 0; j < nx; j++)
             x[j] += (t1 - t) * dx[j];
-        CHECK(fmi2SetTime(c, t1), "fmi2SetTime");
-        CHECK(fmi2SetContinuousStates(c, x, nx), "fmi2SetContinuousStates");
-        CHECK(fmi2GetEventIndicators(c, z, nz), "fmi2GetEventIndicators");
+        CHECK(api->setTime(c, t1), FMI_PREFIX "SetTime");
+        CHECK(api->setStates(c, x, nx), FMI_PREFIX "SetContinuousStates");
+        CHECK(api->getIndicators(c, z, nz), FMI_PREFIX "GetEventIndicators");
         for (j = 0; j < nz; j++)
             event |= (z[j] > 0.0) != (zp[j] > 0.0);
-        CHECK(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &stop),
-              "fmi2CompletedIntegratorStep");
+        CHECK(api->completedStep(c, fmi2True, &enter, &stop), FMI_PREFIX "CompletedIntegratorStep");
         if (event || enter) {
             events++;
-            CHECK(fmi2EnterEventMode(c), "fmi2EnterEventMode");
-            do
-                CHECK(fmi2NewDiscreteStates(c, &ev), "fmi2NewDiscreteStates");
-            while (ev.newDiscreteStatesNeeded);
-            CHECK(fmi2EnterContinuousTimeMode(c), "fmi2EnterContinuousTimeMode");
-            CHECK(fmi2GetContinuousStates(c, x, nx), "fmi2GetContinuousStates");
-            CHECK(fmi2GetEventIndicators(c, z, nz), "fmi2GetEventIndicators");
+            CHECK(api->enterEventMode(c), FMI_PREFIX "EnterEventMode");
+            if ((rc = me_event_iteration(api, c, &ev)) != 0)
+                return rc;
+            CHECK(api->getStates(c, x, nx), FMI_PREFIX "GetContinuousStates");
+            CHECK(api->getIndicators(c, z, nz), FMI_PREFIX "GetEventIndicators");
         }
         for (j = 0; j < nz; j++)
             zp[j] = z[j];
         if (o->n_out[0]) {
-            CHECK(api->getReal(c, o->out[0], (size_t)o->n_out[0], r), "fmi2GetReal");
+            CHECK(GET(api, getReal, c, o->out[0], (size_t)o->n_out[0], r), FMI_PREFIX "GetReal");
             for (k = 0; k < o->n_out[0]; k++)
                 if (!isfinite(r[k])) {
                     fprintf(stderr, "c_host: Real vr %u is %g at t = %g\n", o->out[0][k], r[k],
@@ -624,7 +698,6 @@ static int me_run(Lib lib, const Api *api, const Options *o)
     printf("events %ld\n", events);
     return finish(api, c);
 }
-#endif
 
 /* open a library, check that every FMI function is exported, fill api; NULL on error */
 static Lib load(const char *path, Api *api)
@@ -657,6 +730,9 @@ static Lib load(const char *path, Api *api)
     LOAD(getInteger, GetInt32);
     LOAD(getBoolean, GetBoolean);
     LOAD(getString, GetString);
+    LOAD(instantiateME, InstantiateModelExchange);
+    LOAD(updateDiscrete, UpdateDiscreteStates);
+    LOAD(getDerivatives, GetContinuousStateDerivatives);
     if (strcmp(api->getVersion(), "3.0") != 0) {
         fprintf(stderr, "c_host: %s: version %s\n", path, api->getVersion());
         return NULL;
@@ -676,12 +752,22 @@ static Lib load(const char *path, Api *api)
     LOAD(getInteger, GetInteger);
     LOAD(getBoolean, GetBoolean);
     LOAD(getString, GetString);
+    LOAD(updateDiscrete, NewDiscreteStates);
+    LOAD(getDerivatives, GetDerivatives);
     if (strcmp(api->getVersion(), "2.0") != 0 || strcmp(api->getTypesPlatform(), "default")) {
         fprintf(stderr, "c_host: %s: version %s, types platform %s\n", path,
                 api->getVersion(), api->getTypesPlatform());
         return NULL;
     }
 #endif
+    LOAD(enterEventMode, EnterEventMode);
+    LOAD(enterContinuous, EnterContinuousTimeMode);
+    LOAD(completedStep, CompletedIntegratorStep);
+    LOAD(setTime, SetTime);
+    LOAD(setStates, SetContinuousStates);
+    LOAD(getStates, GetContinuousStates);
+    LOAD(getIndicators, GetEventIndicators);
+    LOAD(getNominals, GetNominalsOfContinuousStates);
     return lib;
 }
 
@@ -704,12 +790,9 @@ int main(int argc, char **argv)
     for (e = 0; e < o.n_extra; e++)
         if (!(extra_lib[e] = load(o.extra[e].path, &extra_api[e])))
             return 4;
-#ifndef HOST_FMI3
     if (o.me_nx)
-        rc = me_run(lib, &api, &o);
-    else
-#endif
-    if (o.cycles)
+        rc = me_run(&api, &o);
+    else if (o.cycles)
         rc = cycles(&api, &o);
     else if (o.hold)
         rc = hold(&api, &o);
