@@ -20,7 +20,9 @@ co-simulation state machine to tell an allowed call from a forbidden one, and ch
   such interface.
 
 Only the native set runs now; the PythonFMU set joins by adding it to SETS. The default tier
-draws QUICK_EXAMPLES sequences per FMU, the long tier (``-m long``) EXAMPLES more.
+runs a fixed set of QUICK_EXAMPLES sequences per FMU (derandomized: the same every run), the
+long tier (``-m long``) EXAMPLES fresh ones. test_an_fmu_state_keeps_its_pending_inputs holds
+one case the random sequences found now and then as a fixed sequence.
 """
 
 from __future__ import annotations
@@ -179,10 +181,18 @@ class Runner:
     def _reset_mirror(self):
         self.state, self.t, self.stop = INST, 0.0, None
         self.dirty = False         # values set since the outputs were last computed
-        self.states = []           # [(fmi2FMUstate, (state, t, stop, taken here))]
+        self.states = []           # [(fmi2FMUstate, (state, t, stop, dirty, taken here))]
 
     def _snapshot(self):
-        return self.state, self.t, self.stop
+        """What the mirror knows of an FMU state it takes. ``dirty`` too: a state taken after a
+        set holds inputs its outputs were not evaluated for yet, and a get after restoring it
+        evaluates them, which may fail (fmi2Error) as it may without the detour."""
+        return self.state, self.t, self.stop, self.dirty
+
+    def _restore(self, mirror):
+        """The mirror after an FMU state with ``mirror`` was set."""
+        self.state, self.t, _, self.dirty, _ = mirror
+        self.stop = None           # not part of the mirror's certainty after a restore
 
     def _call(self, name, *args):
         """(status, seconds) of fmu.<name>(*args); FMPy raises on status > warning."""
@@ -399,10 +409,9 @@ class Runner:
         status, dt = self._call("fmi2SetFMUstate", self.c, state)
         # a state of another instance may need a rebuild of what its parameters derive, and
         # that can fail here (TorqueProfile's table with a NULL resource location: fmi2Error)
-        expect = {OK} if mirror[3] else {OK, ERR}
+        expect = {OK} if mirror[-1] else {OK, ERR}
         if self._check(status, dt, allowed, True, expect) and allowed:
-            (self.state, self.t, _, _), self.dirty = mirror, False
-            self.stop = None       # not part of the mirror's certainty after a restore
+            self._restore(mirror)
 
     def _freestate(self, allowed, index):
 
@@ -449,7 +458,7 @@ class Runner:
                                 byref(state))
         valid = {"none": True, "flipped": None}.get(damage, False)
         if self._check(status, dt, allowed, valid, {OK}) and state:
-            self.states.append((state, mirror[:3] + (False,)))
+            self.states.append((state, mirror[:-1] + (False,)))
 
     # ------------------------------------------------------------------ a call a host would make
     def _legal(self, allowed, seed):
@@ -649,6 +658,7 @@ def test_random_call_sequences(fmu_set, name, examples, request, workers, tmp_pa
     # shrinking a 200-call sequence takes minutes
     phases = [p for p in Phase if p != Phase.shrink or os.environ.get("NEWT_SHRINK")]
     @settings(max_examples=examples, deadline=None, database=None, phases=phases,
+              derandomize=examples == QUICK_EXAMPLES,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(ops=_sequence_strategy(md, null_args))
     def check(ops):
@@ -667,6 +677,54 @@ def test_random_call_sequences(fmu_set, name, examples, request, workers, tmp_pa
           f"slowest call "
           f"{slowest[0]}")
     assert {INST, INIT, STEP, ERROR} <= seen, seen
+
+
+def pending_input_sequences(md) -> dict:
+    """FrontKinematics with wheel_travel set far outside the linkage's range (its outputs
+    cannot be evaluated) and then terminated and read, directly and through an FMU state taken
+    before the outputs were evaluated (restored as taken, and through its serialized form), and
+    through one taken before the set: ``{case: (ops, status of the get in terminated)}``. The
+    FMI standard allows the get in terminated; the outputs the FMU returns there are those of
+    its inputs, which here fail: Error, whether or not an FMU state lies between set and get."""
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    start = ["instantiate", "ok", True, True, True, False, False]
+    far = ["set", "Real", [vr["wheel_travel"]], [100.0]]
+    end = [["terminate"], ["get", "Real", [vr["Ax"], vr["gamma"]]]]
+    return {
+        "direct": ([start, ["boot"], far, *end], ERR),
+        "restored": ([start, ["boot"], far, ["getstate"], ["setstate", 0], *end], ERR),
+        "deserialized": ([start, ["boot"], far, ["getstate"], ["serialize", 0],
+                          ["deserialize", 0, "none"], ["setstate", 1], *end], ERR),
+        "taken_before": ([start, ["boot"], ["getstate"], far, ["setstate", 0], *end], OK),
+    }
+
+
+def check_pending_inputs(worker, md) -> dict:
+    """Run pending_input_sequences on ``worker``: no violation of the oracle, and the get in
+    terminated returned the status expected (the case really reaches it)."""
+    got, before = {}, {}
+    for case, (ops, want) in pending_input_sequences(md).items():
+        result = worker.run(ops)
+        assert not result["violations"], (case, result["violations"])
+        tally = result["tally"]    # the worker's, over every sequence it ran
+        got[case] = {k: n - before.get(k, 0) for k, n in tally.items()
+                     if k.startswith(f"get {TERM} ") and n > before.get(k, 0)}
+        before = tally
+        assert got[case] == {f"get {TERM} {want}": 1}, (case, got[case])
+    return got
+
+
+def test_an_fmu_state_keeps_its_pending_inputs(native_fmus, tmp_path_factory):
+    """The mirror restores with an FMU state whether inputs were set since the outputs were
+    last evaluated (the random sequences had it forget that: a get in terminated after such a
+    restore is fmi2Error, as without the FMU state, where the oracle wanted fmi2OK)."""
+    root = Path(extract(str(native_fmus["FrontKinematics"]),
+                        str(tmp_path_factory.mktemp("pending_FrontKinematics"))))
+    worker = Worker(root, "strict")
+    try:
+        check_pending_inputs(worker, read_model_description(str(root)))
+    finally:
+        worker.close()
 
 
 @pytest.mark.parametrize("fmu_set,name", _cases())

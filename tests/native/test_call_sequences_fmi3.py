@@ -50,6 +50,7 @@ from test_call_sequences import (
     Runner,
     Worker,
     _sequence_strategy,
+    check_pending_inputs,
     worker_main,
 )
 from test_call_sequences import workers as workers  # noqa: F401 - the fixture
@@ -250,10 +251,9 @@ class Runner3(Runner):
             return
         state, mirror = self.states[index % len(self.states)]
         status, dt = self._call("fmi3SetFMUState", self.c, state)
-        expect = {OK} if mirror[3] else {OK, ERR}
+        expect = {OK} if mirror[-1] else {OK, ERR}
         if self._check(status, dt, allowed, True, expect) and allowed:
-            (self.state, self.t, _, _), self.dirty = mirror, False
-            self.stop = None
+            self._restore(mirror)
 
     def _freestate(self, allowed, index):
         from fmpy.fmi3 import fmi3FMUState
@@ -300,7 +300,7 @@ class Runner3(Runner):
                                 byref(state))
         valid = {"none": True, "flipped": None}.get(damage, False)
         if self._check(status, dt, allowed, valid, {OK}) and state:
-            self.states.append((state, mirror[:3] + (False,)))
+            self.states.append((state, mirror[:-1] + (False,)))
 
     def _status(self, allowed, which, kind):
         """No status queries in FMI 3.0: fmi3GetOutputDerivatives stands in (not offered)."""
@@ -347,6 +347,18 @@ def test_random_fmi3_call_sequences(name, native_fmi3_fmus, workers, tmp_path_fa
     check()
     print(f"fmi3 {name}: {EXAMPLES} sequences, states visited {sorted(seen)}")
     assert {INST, INIT, STEP, ERROR} <= seen, seen
+
+
+def test_an_fmi3_state_keeps_its_pending_inputs(native_fmi3_fmus, tmp_path_factory):
+    """test_call_sequences.test_an_fmu_state_keeps_its_pending_inputs on the FMI 3.0 twin: the
+    same sequences, the same statuses (a get in Terminated is allowed in FMI 3.0 too)."""
+    root = Path(extract(str(native_fmi3_fmus["FrontKinematics"]),
+                        str(tmp_path_factory.mktemp("pending3_FrontKinematics"))))
+    worker = Worker3(root, "strict")
+    try:
+        check_pending_inputs(worker, _as_fmi2(read_model_description(str(root))))
+    finally:
+        worker.close()
 
 
 def _main():
