@@ -1,4 +1,5 @@
-"""Random FMI 2.0 Model Exchange call sequences on the native twins under a strict oracle.
+"""Random Model Exchange call sequences on the native twins under a strict oracle, FMI 2.0
+and FMI 3.0.
 
 The counterpart of test_call_sequences.py (co-simulation) for the Model Exchange state
 machine: hypothesis draws sequences of the ME calls (life cycle, time, states, derivatives,
@@ -9,6 +10,12 @@ the instance into the error state, where only the getters, the FMU state functio
 free are accepted; values returned with fmi2OK are finite; a restored FMU state restores the
 mode and the values bitwise. In-process (the co-simulation test isolates crashes in a worker;
 this one would fail loudly instead).
+
+FMI 3.0 (``Oracle3``, the FMI 3.0 twins through FMPy's FMU3Model): the same ops through the
+FMI 3.0 calls and its table (ALLOWED3): no fmi2SetupExperiment (the experiment is
+fmi3EnterInitializationMode's), the states, derivatives and event indicators readable in
+Initialization Mode too, the event update fmi3UpdateDiscreteStates. The default tier draws a
+fixed set of sequences (derandomized), the long tier (``-m long``) fresh ones.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, fmi2EventInfo
+from fmpy.fmi3 import FMU3Model
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -41,6 +49,16 @@ ALLOWED = {  # the FMI 2.0 Model Exchange table (the calls drawn here)
 }
 NEXT = {"enter": INIT, "exit": EVENT, "enter_ct": CONT, "enter_event": EVENT,
         "terminate": TERM, "reset": INST}
+# the FMI 3.0 Model Exchange table: the evaluation getters in Initialization Mode too (as the
+# Modelica Reference FMUs' fmi3Functions.c masks them), no separate experiment setup
+_EVALUATED = {INIT, EVENT, CONT, TERM, ERR}
+ALLOWED3 = {**{k: v for k, v in ALLOWED.items() if k != "setup"},
+            "get_x": _EVALUATED, "get_dx": _EVALUATED, "get_z": _EVALUATED,
+            "nominals": _EVALUATED}
+# (call, mode) the FMI 3.0 oracle accepts with OK or Error: the nominals before the
+# initialisation (FMI 2.0 allows them there, the Reference FMUs' FMI 3.0 masks do not; the
+# nominals are parameters' values, known once instantiated)
+EITHER3 = {("nominals", INST)}
 
 # (kind, k, value): kind 0-6 the k-th call the table allows in the current mode (most of them,
 # so that the sequences get past the life cycle's first calls), 7 the k-th of all calls,
@@ -51,6 +69,10 @@ _ARGS = {"set_time": 0.5, "set_x": 0.1}
 
 
 class Oracle:
+    """The FMI 2.0 calls; the mode the table says the FMU is in; the violations seen."""
+
+    allowed, either = ALLOWED, set()
+
     def __init__(self, fmu, md):
         self.fmu, self.md = fmu, md
         self.nx, self.nz = md.numberOfContinuousStates, md.numberOfEventIndicators
@@ -70,68 +92,78 @@ class Oracle:
             self.violations.append(f"{what} in {self.mode}: non-finite {list(values)}")
 
     def call(self, name, arg=None):
-        d = ctypes.c_double
-        allowed = self.mode in ALLOWED[name]
-        buf = (d * max(self.nx, self.nz, len(self.reals), 1))()
-        if name == "setup":
-            status = self._raw("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
-        elif name == "enter":
-            status = self._raw("fmi2EnterInitializationMode")
-        elif name == "exit":
-            status = self._raw("fmi2ExitInitializationMode")
-        elif name == "new_discrete":
-            status = self._raw("fmi2NewDiscreteStates", ctypes.byref(fmi2EventInfo()))
-        elif name == "enter_ct":
-            status = self._raw("fmi2EnterContinuousTimeMode")
-        elif name == "enter_event":
-            status = self._raw("fmi2EnterEventMode")
-        elif name == "set_time":
-            status = self._raw("fmi2SetTime", arg)
+        allowed = self.mode in self.allowed[name]
+        buf = (ctypes.c_double * max(self.nx, self.nz, len(self.reals), 1))()
+        if name == "set_state":
+            if not self.saved:
+                return
+            state, mode = self.saved[-1]
+            status = self._raw(self.F["set_state"], state)
+            if status == OK:
+                self.mode = mode
+                return
+        elif name == "get_state":
+            state = ctypes.c_void_p()
+            status = self._raw(self.F["get_state"], ctypes.byref(state))
+            if status == OK:
+                self.saved.append((state, self.mode))
         elif name == "set_x":  # a state near the start: every output finite
-            x = (d * max(self.nx, 1))(*[arg * (k + 1) / self.nx for k in range(self.nx)] or [0])
-            status = self._raw("fmi2SetContinuousStates", x, self.nx)
-        elif name == "completed":
-            a, b = ctypes.c_int(), ctypes.c_int()
-            status = self._raw("fmi2CompletedIntegratorStep", 1, ctypes.byref(a),
-                               ctypes.byref(b))
+            x = (ctypes.c_double * max(self.nx, 1))(
+                *[arg * (k + 1) / self.nx for k in range(self.nx)] or [0])
+            status = self._raw(self.F["set_x"], x, self.nx)
         elif name in ("get_x", "get_dx", "get_z", "nominals"):
-            fname, n = {"get_x": ("fmi2GetContinuousStates", self.nx),
-                        "get_dx": ("fmi2GetDerivatives", self.nx),
-                        "get_z": ("fmi2GetEventIndicators", self.nz),
-                        "nominals": ("fmi2GetNominalsOfContinuousStates", self.nx)}[name]
-            status = self._raw(fname, buf, n)
+            n = self.nz if name == "get_z" else self.nx
+            status = self._raw(self.F[name], buf, n)
             if status == OK:
                 self._finite(name, buf[:n])
         elif name == "get_real":
             refs = (ctypes.c_uint * len(self.reals))(*self.reals)
-            status = self._raw("fmi2GetReal", refs, len(self.reals), buf)
+            status = self._get_reals(refs, buf)
             if status == OK and self.mode != ERR:
                 self._finite(name, buf[:len(self.reals)])
-        elif name == "terminate":
-            status = self._raw("fmi2Terminate")
-        elif name == "do_step":
-            do_step = self.fmu.dll.fmi2DoStep
-            do_step.argtypes = [ctypes.c_void_p, d, d, ctypes.c_int]
-            status = do_step(self.fmu.component, 0.0, 1e-3, 1)
-        elif name == "reset":
-            status = self._raw("fmi2Reset")
-        elif name == "get_state":
-            state = ctypes.c_void_p()
-            status = self._raw("fmi2GetFMUstate", ctypes.byref(state))
-            if status == OK:
-                self.saved.append((state, self.mode))
-        else:  # set_state
-            if not self.saved:
-                return
-            state, mode = self.saved[-1]
-            status = self._raw("fmi2SetFMUstate", state)
-            if status == OK:
-                self.mode = mode
-                return
+        elif name in ("set_time",):
+            status = self._raw(self.F[name], arg)
+        elif name in ("setup", "enter", "new_discrete", "completed", "do_step"):
+            status = getattr(self, "_" + name)()
+        else:  # exit, enter_ct, enter_event, terminate, reset: no arguments
+            status = self._raw(self.F[name])
         self._judge(name, allowed, status)
 
+    # ---- the calls whose arguments differ between the versions (FMI 2.0 here)
+    F = {"exit": "fmi2ExitInitializationMode", "enter_ct": "fmi2EnterContinuousTimeMode",
+         "enter_event": "fmi2EnterEventMode", "set_time": "fmi2SetTime",
+         "set_x": "fmi2SetContinuousStates", "get_x": "fmi2GetContinuousStates",
+         "get_dx": "fmi2GetDerivatives", "get_z": "fmi2GetEventIndicators",
+         "nominals": "fmi2GetNominalsOfContinuousStates", "terminate": "fmi2Terminate",
+         "reset": "fmi2Reset", "get_state": "fmi2GetFMUstate", "set_state": "fmi2SetFMUstate",
+         "free_state": "fmi2FreeFMUstate"}
+
+    def _setup(self):
+        return self._raw("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
+
+    def _enter(self):
+        return self._raw("fmi2EnterInitializationMode")
+
+    def _new_discrete(self):
+        return self._raw("fmi2NewDiscreteStates", ctypes.byref(fmi2EventInfo()))
+
+    def _completed(self):
+        a, b = ctypes.c_int(), ctypes.c_int()
+        return self._raw("fmi2CompletedIntegratorStep", 1, ctypes.byref(a), ctypes.byref(b))
+
+    def _do_step(self):
+        d = ctypes.c_double
+        do_step = self.fmu.dll.fmi2DoStep
+        do_step.argtypes = [ctypes.c_void_p, d, d, ctypes.c_int]
+        return do_step(self.fmu.component, 0.0, 1e-3, 1)
+
+    def _get_reals(self, refs, buf):
+        return self._raw("fmi2GetReal", refs, len(refs), buf)
+
     def _judge(self, name, allowed, status):
-        if allowed:
+        if (name, self.mode) in self.either and status in (OK, ERROR):
+            self.mode = ERR if status == ERROR else self.mode
+        elif allowed:
             ok = {OK, WARNING} if (self.mode == INIT and name == "get_real") else {OK}
             if self.mode == ERR and name == "get_z":
                 ok = {OK, ERROR}  # Error if the model was never built (no indicators yet)
@@ -147,36 +179,76 @@ class Oracle:
 
     def free(self):
         for state, _ in self.saved:
-            self.fmu.fmi2FreeFMUstate(self.fmu.component, ctypes.byref(state))
+            getattr(self.fmu, self.F["free_state"])(self.fmu.component, ctypes.byref(state))
         self.fmu.freeInstance()
 
 
+class Oracle3(Oracle):
+    """The same ops through the FMI 3.0 calls, held to the FMI 3.0 table."""
+
+    allowed, either = ALLOWED3, EITHER3
+    F = {**Oracle.F, **{k: v.replace("fmi2", "fmi3") for k, v in Oracle.F.items()},
+         "get_dx": "fmi3GetContinuousStateDerivatives", "get_state": "fmi3GetFMUState",
+         "set_state": "fmi3SetFMUState", "free_state": "fmi3FreeFMUState"}
+
+    def _enter(self):
+        return self._raw("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0)
+
+    def _new_discrete(self):
+        flags = [ctypes.c_bool() for _ in range(5)]
+        return self._raw("fmi3UpdateDiscreteStates", *map(ctypes.byref, flags),
+                         ctypes.byref(ctypes.c_double()))
+
+    def _completed(self):
+        a, b = ctypes.c_bool(), ctypes.c_bool()
+        return self._raw("fmi3CompletedIntegratorStep", True, ctypes.byref(a), ctypes.byref(b))
+
+    def _do_step(self):
+        flags = [ctypes.c_bool() for _ in range(3)]
+        return self._raw("fmi3DoStep", 0.0, 1e-3, True, *map(ctypes.byref, flags),
+                         ctypes.byref(ctypes.c_double()))
+
+    def _get_reals(self, refs, buf):
+        return self._raw("fmi3GetFloat64", refs, len(refs), buf, len(refs))
+
+
+EXAMPLES, QUICK_EXAMPLES = 200, 40  # sequences per twin and version: long, default tier
+
+
+@pytest.mark.parametrize("examples", [QUICK_EXAMPLES,
+                                      pytest.param(EXAMPLES, marks=pytest.mark.long)])
+@pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("name", NAMES)
-def test_random_me_call_sequences(native_fmus, tmp_path_factory, name):
-    root = extract(str(native_fmus[name]), str(tmp_path_factory.mktemp(f"me_seq_{name}")))
+def test_random_me_call_sequences(native_fmus, native_fmi3_fmus, tmp_path_factory, name, fmi,
+                                  examples):
+    fmus = native_fmus if fmi == 2 else native_fmi3_fmus
+    root = extract(str(fmus[name]), str(tmp_path_factory.mktemp(f"me{fmi}_seq_{name}")))
     md = read_model_description(root)
+    model, oracle_type = (FMU2Model, Oracle) if fmi == 2 else (FMU3Model, Oracle3)
     visited = set()
 
-    @settings(max_examples=40, deadline=None, database=None,
+    @settings(max_examples=examples, deadline=None, database=None,
+              derandomize=examples == QUICK_EXAMPLES,
               suppress_health_check=[HealthCheck.too_slow])
     @given(ops=st.lists(op, min_size=5, max_size=60))
     def check(ops):
-        fmu = FMU2Model(guid=md.guid, unzipDirectory=root,
-                        modelIdentifier=md.modelExchange.modelIdentifier, instanceName="seq")
+        fmu = model(guid=md.guid, unzipDirectory=root,
+                    modelIdentifier=md.modelExchange.modelIdentifier, instanceName="seq")
         fmu.instantiate(loggingOn=False)
-        oracle = Oracle(fmu, md)
+        oracle = oracle_type(fmu, md)
         try:
             for kind, k, value in ops:
                 visited.add(oracle.mode)
                 if kind <= 6:
                     # reset only to leave the error state (else it would undo the rest)
-                    legal = sorted(c for c, modes in ALLOWED.items()
+                    legal = sorted(c for c, modes in oracle.allowed.items()
                                    if oracle.mode in modes and (c != "reset" or
                                                                 oracle.mode == ERR))
                     call = legal[k % len(legal)]
                     oracle.call(call, _ARGS.get(call))
                 elif kind == 7:
-                    oracle.call(CALLS[k % len(CALLS)])
+                    calls = [c for c in CALLS if c in oracle.allowed]
+                    oracle.call(calls[k % len(calls)])
                 elif kind == 8:
                     oracle.call("set_time", 10.0 * value)
                 else:
@@ -186,5 +258,5 @@ def test_random_me_call_sequences(native_fmus, tmp_path_factory, name):
             oracle.free()
 
     check()
-    print(f"\n{name}: modes visited {sorted(visited)}")
+    print(f"\n{name} FMI {fmi}.0: {examples} sequences, modes visited {sorted(visited)}")
     assert {INST, INIT, EVENT, CONT, ERR} <= visited  # terminated: now and then
