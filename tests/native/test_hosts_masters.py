@@ -1,7 +1,8 @@
 """The native set in other masters.
 
 (c) ``fmpy.simulate_fmu`` on every native FMU in one Python process, then a normal interpreter
-exit (no ``os._exit``): 100 processes in the long tier, 2 in the default tier, 0 crashes (the
+exit (no ``os._exit``), FMI 2.0 and 3.0, co-simulation and Model Exchange: 100 processes each
+in the long tier, 2 in the default tier, 0 crashes (the
 PythonFMU set's exit teardown is the reason for this test: docs/native_hosts.md). (d) libcosim
 runs the native SSP, packed with ``newt_cosim.ssp.pack.pack_ssp``, with no value set through
 its API: every Real output equals our master's run of the same SSP within 1e-9 of the signal's
@@ -72,12 +73,12 @@ def _agreement(ours, theirs: dict, what: str, rel=1e-9) -> dict:
 
 # --------------------------------------------------------------------------- (c) FMPy + exit
 
-# (FMI version, interface, processes): every shape in the default tier; many processes of the
-# FMI 2.0 ones in the long tier (FMI 3.0 shares the model, the instance and the ME layer)
+# (FMI version, interface, processes): every shape, a few processes in the default tier, many
+# in the long tier
 EXIT_CASES = [pytest.param(v, i, QUICK_EXIT_RUNS, id=f"fmi{v}-{i}-{QUICK_EXIT_RUNS}")
               for v in (2, 3) for i in ("CoSimulation", "ModelExchange")] + \
-             [pytest.param(2, i, EXIT_RUNS, id=f"fmi2-{i}-{EXIT_RUNS}", marks=pytest.mark.long)
-              for i in ("CoSimulation", "ModelExchange")]
+             [pytest.param(v, i, EXIT_RUNS, id=f"fmi{v}-{i}-{EXIT_RUNS}", marks=pytest.mark.long)
+              for v in (2, 3) for i in ("CoSimulation", "ModelExchange")]
 
 
 @pytest.mark.parametrize("version,interface,runs", EXIT_CASES)
