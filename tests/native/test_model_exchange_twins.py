@@ -7,7 +7,9 @@ the states' events located by CVode's root finding) and through ``CoSimulation``
 zero-order-hold step, exact for held inputs). Every Real output agrees within 1e-4 of its
 range, the measured worst case is printed. The default tier runs windows of the scenario that
 hold its events (the pothole's lift-off and touch-down, the start from and the stop to the
-braking hold, the torque table's breakpoints); the long tier the whole 30 s.
+braking hold, the torque table's breakpoints); the long tier the whole 30 s. HalfVehicleBody and
+GyroStabilizer, not in the default scenario, run with their own systems' inputs too (the
+NewtHalfVehicle default scenario, NewtWithGyro with its test gust).
 
 The ME calls themselves (state table, messages) are in test_model_exchange_calls.py.
 """
@@ -50,16 +52,24 @@ def _params(name: str, sig: dict, t0: float) -> dict:
 
 def _compare(fmus, python_fmus, tmp_path_factory, name, t0, t1, what, fmi=2):
     sig = default_inputs(python_fmus, tmp_path_factory)
+    return _compare_on(fmus[name], sig, name, lambda t0: _params(name, sig, t0), t0, t1, what,
+                       fmi)
+
+
+def _compare_on(fmu, sig, name, params_at, t0, t1, what, fmi=2):
+    """ME against CS of ``fmu`` over ``sig`` (``time`` and ``name.input`` signals) from t0 to
+    t1 (None: its ends), with the parameters ``params_at(t0)``; asserts and prints the worst."""
     t = sig["time"]
     t0 = float(t[0]) if t0 is None else t0
     t1 = float(t[-1]) if t1 is None else t1
     m = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
-    fmu = fmus[name]
     md = read_model_description(str(fmu))
-    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    # the inputs the signals hold (the gyro's own disturbance inputs stay at their start)
+    inputs = [v.name for v in md.modelVariables
+              if v.causality == "input" and f"{name}.{v.name}" in sig]
     signal = held_signal(t[m], {n: sig[f"{name}.{n}"][m] for n in inputs}) if inputs else \
         np.array([(t[m][0],), (t[m][-1],)], dtype=[("time", float)])
-    me, cs, outputs = run_pair(fmu, _params(name, sig, t0), signal, float(t[m][-1]), DT)
+    me, cs, outputs = run_pair(fmu, params_at(t0), signal, float(t[m][-1]), DT)
     assert len(cs) == int(m.sum()) and me["time"][-1] == pytest.approx(cs["time"][-1])
     ratios = worst(me, cs, outputs)
     k = max(ratios, key=ratios.get)
@@ -156,4 +166,51 @@ def test_gyro_me_agrees_with_cs_through_the_gust(native_fmus, native_fmi3_fmus, 
     print(f"\nGyroStabilizer FMI {fmi}.0 ME vs CS, gust and side force: worst {k} "
           f"{ratios[k]:.3g} of range")
     assert ratios[k] <= TOLERANCE, ratios
+    assert np.ptp(cs["phi"]) > 1e-3  # the gust rolls it
+
+
+# the half vehicle's and the gyro's own scenarios: (window start, end, what); None: all 30 s.
+# The half vehicle's both in the long tier (its scenario is a run of the PythonFMU system of its
+# own; the default tier has its two flights above)
+HALF_WINDOWS = [
+    pytest.param(14.60, 14.95, "the pothole: the front tyre's flight at 14.723 s, the rear's at "
+                 "14.813 s", id="pothole", marks=pytest.mark.long),
+    pytest.param(None, None, "the half-vehicle default scenario", id="whole",
+                 marks=pytest.mark.long)]
+GYRO_WINDOWS = [
+    pytest.param(0.0, 2.0, "standstill and the test gust at 1.0-1.2 s", id="gust"),
+    pytest.param(None, None, "NewtWithGyro: the default scenario and the gust", id="whole",
+                 marks=pytest.mark.long)]
+
+
+@pytest.mark.parametrize("t0,t1,what", HALF_WINDOWS)
+def test_half_vehicle_me_agrees_with_cs_over_its_default_scenario(native_fmus, python_fmus,
+                                                                  tmp_path_factory, t0, t1,
+                                                                  what):
+    """HalfVehicleBody with the NewtHalfVehicle default scenario's inputs and parameters (the
+    PythonFMU system's run, as test_half_vehicle_body_b2b): each tyre leaves the road at the
+    pothole and lands again in both interfaces."""
+    from test_half_vehicle_body_b2b import half_vehicle_inputs, scenario_params
+
+    sig = half_vehicle_inputs(python_fmus, tmp_path_factory)
+    params = scenario_params()
+    me, cs = _compare_on(native_fmus["HalfVehicleBody"], sig, "HalfVehicleBody",
+                         lambda _t0: params, t0, t1, what)
+    for r in (me, cs):
+        for n in ("N_f", "N_r"):
+            assert r[n].min() == pytest.approx(0.0, abs=1e-6) and r[n][-1] > 0.0, n
+
+
+@pytest.mark.parametrize("t0,t1,what", GYRO_WINDOWS)
+def test_gyro_me_agrees_with_cs_over_newt_with_gyro(native_fmus, python_fmus, tmp_path_factory,
+                                                    t0, t1, what):
+    """GyroStabilizer with its inputs in NewtWithGyro (the default scenario's speed,
+    acceleration and body motion) and the system's test gust (as test_gyro_stabilizer_b2b): the
+    gust's edges are time events, the roll it causes is caught."""
+    from test_gyro_stabilizer_b2b import GUST, SOURCES
+
+    sig = default_inputs(python_fmus, tmp_path_factory)
+    gyro = {"time": sig["time"], **{f"GyroStabilizer.{n}": sig[src] for n, src in SOURCES.items()}}
+    me, cs = _compare_on(native_fmus["GyroStabilizer"], gyro, "GyroStabilizer",
+                         lambda _t0: dict(GUST), t0, t1, what)
     assert np.ptp(cs["phi"]) > 1e-3  # the gust rolls it
