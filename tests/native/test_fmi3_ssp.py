@@ -2,7 +2,9 @@
 packed by ``newt_cosim.ssp.pack.pack_all`` as ``python build_fmus.py`` does): the same SSD and
 parameter files as the FMI 2.0 native SSPs, the FMI 3.0 twins as the components; and our master
 on them, bit for bit equal to the FMI 2.0 native SSPs - skipped, naming the master's refusal,
-while the master takes FMI 2.0 only."""
+while the master takes FMI 2.0 only. NewtWithGyro over the FMI 3.0 twins too (packed here; the
+build ships no FMI 3.0 gyro SSP), so that every FMI 3.0 twin, the GyroStabilizer's included,
+runs in our master."""
 
 from __future__ import annotations
 
@@ -27,6 +29,10 @@ def ssps(native_fmus, native_fmi3_fmus, built_fmus, tmp_path_factory) -> dict:
               "half": (ssp_half.native_ssp(build), ssp_half.fmi3_ssp(build))}
     for native, fmi3 in wanted.values():
         assert native in archives and fmi3 in archives, (archives, native, fmi3)
+    gyro = ssp_pack.native_variant_ssp(build)
+    assert gyro in archives, archives
+    wanted["gyro"] = (gyro, ssp_pack.pack_variant_ssp(native_fmi3_fmus,
+                                                      build / "NewtWithGyro-fmi3.ssp"))
     return wanted
 
 
@@ -52,8 +58,9 @@ def _run(ssp):
                     progress=False)
 
 
-@pytest.mark.parametrize("what", ["front", "half"])
+@pytest.mark.parametrize("what", ["front", "half", "gyro"])
 def test_our_master_runs_the_fmi3_ssp_as_the_fmi2_native_ssp_bit_for_bit(ssps, what):
+    """The first STOP s (the gyro's test gust at 1.0-1.2 s among them), every signal equal."""
     from orchestrator.errors import FMUError
 
     native, fmi3 = ssps[what]
@@ -66,5 +73,7 @@ def test_our_master_runs_the_fmi3_ssp_as_the_fmi2_native_ssp_bit_for_bit(ssps, w
         raise
     ours = _run(native)
     assert list(theirs.names) == list(ours.names)
+    if what == "gyro":  # the gust rolls the vehicle: the gyro's signals are not trivially equal
+        assert np.ptp(np.asarray(ours["GyroStabilizer.phi"])) > 1e-3
     for name in ours.names:
         assert np.array_equal(np.asarray(theirs[name]), np.asarray(ours[name])), (what, name)
