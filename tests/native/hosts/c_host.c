@@ -191,6 +191,7 @@ typedef struct {
  * out arguments) */
 typedef struct {
     int again;          /* the discrete states need another update */
+    int terminate;      /* the FMU asks to end the simulation */
     int time_defined;   /* a time event is due at time */
     double time;
 } MeEvent;
@@ -340,6 +341,7 @@ static fmi3Status update_discrete(const Api *api, fmi3Instance c, MeEvent *ev)
     fmi3Status st = api->updateDiscrete(c, &again, &terminate, &nominals, &values, &defined,
                                         &next);
     ev->again = again;
+    ev->terminate = terminate;
     ev->time_defined = defined;
     ev->time = next;
     return st;
@@ -391,6 +393,7 @@ static fmi2Status update_discrete(const Api *api, fmi2Component c, MeEvent *ev)
     fmi2EventInfo info;
     fmi2Status st = api->updateDiscrete(c, &info);
     ev->again = info.newDiscreteStatesNeeded;
+    ev->terminate = info.terminateSimulation;
     ev->time_defined = info.nextEventTimeDefined;
     ev->time = info.nextEventTime;
     return st;
@@ -618,12 +621,17 @@ static int parse(int argc, char **argv, Options *o)
     return 0;
 }
 
-/* the event iteration of Event Mode, then Continuous-Time Mode */
+/* the event iteration of Event Mode, then Continuous-Time Mode; none of the FMUs this host
+ * runs ends the simulation by itself, so a request to is a failure */
 static int me_event_iteration(const Api *api, fmi2Component c, MeEvent *ev)
 {
-    do
+    do {
         CHECK(update_discrete(api, c, ev), NAME_UPDATE);
-    while (ev->again);
+        if (ev->terminate) {
+            fprintf(stderr, "c_host: " NAME_UPDATE " asks to terminate the simulation\n");
+            return 2;
+        }
+    } while (ev->again);
     CHECK(api->enterContinuous(c), FMI_PREFIX "EnterContinuousTimeMode");
     return 0;
 }
@@ -673,6 +681,11 @@ static int me_run(const Api *api, const Options *o)
         for (j = 0; j < nz; j++)
             event |= (z[j] > 0.0) != (zp[j] > 0.0);
         CHECK(api->completedStep(c, fmi2True, &enter, &stop), FMI_PREFIX "CompletedIntegratorStep");
+        if (stop) {
+            fprintf(stderr, "c_host: " FMI_PREFIX "CompletedIntegratorStep asks to terminate "
+                    "the simulation at t = %g\n", t1);
+            return 2;
+        }
         if (event || enter) {
             events++;
             CHECK(api->enterEventMode(c), FMI_PREFIX "EnterEventMode");
