@@ -123,6 +123,9 @@ NlStatus nl_set_fmu_state(NewtInstance *inst, const char *fname, void *FMUstate)
     L->t_stop = s->t_stop;
     if (L->st & (S_INST | S_INIT)) {
         L->built = 0; /* initialisation rebuilds */
+        /* in Initialization Mode the next get rebuilds too (the outputs, states and event
+         * indicators readable there are those of the model built for the restored values) */
+        if (L->st == S_INIT) L->dirty = 1;
     } else if ((L->st & S_RUNNING) && !nl_params_equal_built(inst)) {
         /* the cache belongs to other parameters: rebuild it (deterministic) */
         double r[NVARS];

@@ -125,11 +125,12 @@ NlStatus nl_me_get_event_indicators(NewtInstance *inst, const char *fname, doubl
     char a[32];
     size_t k;
     if (status != NL_OK) return status;
-    if (nz && !inst->layer->built) /* the error state of an instance never initialised */
+    status = nl_refresh(inst, fname); /* in Initialization Mode (FMI 3.0) this builds the model */
+    if (status > NL_WARNING || nz == 0) return status;
+    if (!inst->layer->built) /* an instance never initialised: its error state, or parameters
+                                Initialization Mode cannot build the model with yet */
         return nl_fail(inst, "%s: the event indicators are not defined before the "
                        "initialisation", fname);
-    status = nl_refresh(inst, fname);
-    if (status > NL_WARNING || nz == 0) return status;
     model_event_indicators(inst, z);
     for (k = 0; k < nz; k++)
         if (!isfinite(z[k]))

@@ -187,6 +187,14 @@ class Oracle3(Oracle):
     """The same ops through the FMI 3.0 calls, held to the FMI 3.0 table."""
 
     allowed, either = ALLOWED3, EITHER3
+
+    def __init__(self, fmu, md):
+        super().__init__(fmu, md)
+        # FMI 3.0 allows a get in Instantiated of the variables with a start value: the
+        # outputs' read, if each has one (GyroStabilizer's states: their initial values)
+        starts = {v.valueReference: v.start for v in md.modelVariables}
+        if all(starts[vr] is not None for vr in self.reals):
+            self.allowed = {**ALLOWED3, "get_real": GETTERS | {INST}}
     F = {**Oracle.F, **{k: v.replace("fmi2", "fmi3") for k, v in Oracle.F.items()},
          "get_dx": "fmi3GetContinuousStateDerivatives", "get_state": "fmi3GetFMUState",
          "set_state": "fmi3SetFMUState", "free_state": "fmi3FreeFMUState"}
@@ -260,3 +268,33 @@ def test_random_me_call_sequences(native_fmus, native_fmi3_fmus, tmp_path_factor
     check()
     print(f"\n{name} FMI {fmi}.0: {examples} sequences, modes visited {sorted(visited)}")
     assert {INST, INIT, EVENT, CONT, ERR} <= visited  # terminated: now and then
+
+
+# fixed sequences for what the random FMI 3.0 ones found: (twin, calls); the oracle judges each
+FIXED3 = [
+    # the event indicators in Initialization Mode before any other get built the model
+    ("QuarterCar", ["enter", "get_z", "exit", "get_z"]),
+    # ... and after restoring a state of Initialization Mode taken once it was built
+    ("QuarterCar", ["enter", "get_x", "get_state", "get_z", "set_state", "get_z", "exit"]),
+    ("HalfVehicleBody", ["enter", "get_dx", "get_state", "set_state", "get_z", "get_real"]),
+    # outputs with a start value (the gyro's states) are readable in Instantiated
+    ("GyroStabilizer", ["get_real", "enter", "get_real", "exit", "get_real"]),
+]
+
+
+@pytest.mark.parametrize("name,calls", FIXED3, ids=[f"{n}-{k}" for k, (n, _) in
+                                                    enumerate(FIXED3)])
+def test_fmi3_me_fixed_sequences(native_fmi3_fmus, tmp_path_factory, name, calls):
+    root = extract(str(native_fmi3_fmus[name]), str(tmp_path_factory.mktemp(f"me3_fix_{name}")))
+    md = read_model_description(root)
+    fmu = FMU3Model(guid=md.guid, unzipDirectory=root,
+                    modelIdentifier=md.modelExchange.modelIdentifier, instanceName="fixed")
+    fmu.instantiate(loggingOn=False)
+    oracle = Oracle3(fmu, md)
+    try:
+        for call in calls:
+            oracle.call(call, _ARGS.get(call))
+        assert not oracle.violations, oracle.violations
+        assert oracle.mode not in (ERR,), oracle.mode  # every call of the sequence was allowed
+    finally:
+        oracle.free()
