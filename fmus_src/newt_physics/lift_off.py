@@ -177,6 +177,8 @@ class LiftOffStepping:
     @staticmethod
     def _sampled(G: GapRows, x, v) -> bool:
         """True if an interior sample of the gap rows ``G`` is beyond its limit."""
+        if type(x) is tuple and type(v) is tuple:  # the models' own states and inputs
+            return G.test(*x, *v)
         if isinstance(x, np.ndarray):  # plain floats: numpy scalars cost 3x
             x = x.tolist()
         if isinstance(v, np.ndarray):
@@ -210,8 +212,7 @@ class LiftOffStepping:
                 if (g < 0.0) if air else (g > 0.0):
                     crossed = True
                     break
-            if crossed or (G.test(*x, *v) if type(x) is tuple and type(v) is tuple
-                           else self._sampled(G, x, v)):
+            if crossed or self._sampled(G, x, v):
                 resolves += 1
                 if resolves > self.MAX_RESOLVES:
                     raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
