@@ -34,8 +34,11 @@ PEAK_MODES = {"y_s": "heave", "y_vr": "heave", "theta": "pitch", "y_uf": "wheel_
 
 
 @pytest.fixture(scope="module")
-def run(built_fmus, tmp_path_factory):
-    archive = ssp_half.pack(built_fmus, tmp_path_factory.mktemp("sweep") / "NewtHalfVehicle.ssp")
+def run(native_fmus, tmp_path_factory):
+    # over the native twins (held to the PythonFMU set within 1e-9 of range by
+    # tests/native/test_system_b2b.py): the same SSD and responses, a tenth of the run time
+    archive = ssp_half.pack(native_fmus,
+                            tmp_path_factory.mktemp("sweep") / "NewtHalfVehicle-native.ssp")
     return simulate(archive, stop_time=ss.STOP_TIME, step=1e-3, algorithm="jacobi",
                     extrapolation=0, parameter_set=ssp_half.SWEEP_SET, progress=False)
 
