@@ -200,12 +200,49 @@ def dev_class(name: str):
 
 
 # ---------------------------------------------------------------------------------- build
+def _installed_pythonfmu():
+    """The installed ``pythonfmu`` package, the one with the FMI wrapper binaries.
+
+    A PythonFMU FMU bundles a copy of the package (``resources/pythonfmu``, without the
+    binaries), and running one in this process puts its resources first on ``sys.path``: if
+    ``pythonfmu`` was not imported before, the FMU's copy is then ``sys.modules['pythonfmu']``,
+    and its builder would write FMUs without ``binaries/``. So a copy without the binaries is
+    dropped from ``sys.modules`` and the installed package imported in its place."""
+    import pythonfmu
+
+    def has_binaries(mod):
+        return (Path(mod.__file__).parent / "resources" / "binaries").is_dir()
+
+    if has_binaries(pythonfmu):
+        return pythonfmu
+    from importlib.metadata import PackageNotFoundError, distribution
+    try:
+        site = Path(distribution("pythonfmu").locate_file(""))
+    except PackageNotFoundError:
+        site = None
+    shadow = Path(pythonfmu.__file__).parent
+    if site is None or not (site / "pythonfmu" / "resources" / "binaries").is_dir():
+        raise BuildError(f"pythonfmu imported from {shadow} has no binaries/ and no installed "
+                         "pythonfmu with them was found (pip install pythonfmu)")
+    for mod in [m for m in sys.modules if m == "pythonfmu" or m.startswith("pythonfmu.")]:
+        del sys.modules[mod]
+    sys.path.insert(0, str(site))
+    try:
+        pythonfmu = importlib.import_module("pythonfmu")
+    finally:
+        sys.path.remove(str(site))
+    if not has_binaries(pythonfmu):
+        raise BuildError(f"pythonfmu imported from {Path(pythonfmu.__file__).parent} has no "
+                         "binaries/ (an FMU's bundled copy shadows the installed package)")
+    return pythonfmu
+
+
 def build_one(name: str, fmu_dir: Path, force: bool = False) -> BuildResult:
     """Build FMU ``name`` into ``fmu_dir/<name>.fmu`` and validate it."""
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
-    from pythonfmu import FmuBuilder
 
+    FmuBuilder = _installed_pythonfmu().FmuBuilder
     if name not in FMUS:
         raise BuildError(f"unknown FMU '{name}'; known: {', '.join(FMUS)}")
     fmu_dir.mkdir(parents=True, exist_ok=True)

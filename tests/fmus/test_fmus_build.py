@@ -371,3 +371,17 @@ def test_every_real_input_and_output_declares_a_nominal(built_fmus):
             if v.type == "Real" and v.causality in ("input", "output"):
                 assert v.nominal is not None, f"{name}.{v.name} declares no nominal"
                 assert 0 < float(v.nominal) < float("inf"), f"{name}.{v.name}"
+
+
+def test_an_fmu_run_before_the_build_does_not_strip_its_binaries(built_fmus, tmp_path):
+    """A PythonFMU run in the building process leaves the FMU's bundled pythonfmu (no wrapper
+    binaries) as ``sys.modules['pythonfmu']``; the build still takes the installed package's
+    builder, so the FMU has its binaries (a build after such a run, as an xdist worker's
+    session build can be, used to write FMUs with no ``binaries/`` at all)."""
+    p = run_script(Path(__file__).parent / "build_after_run.py", built_fmus["RoadProfile"],
+                   tmp_path, cwd=tmp_path, timeout=600)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert "/resources/pythonfmu/" in out["shadowed"]      # the situation really arose
+    assert "binaries/linux64/TorqueProfile.so" in out["binaries"]
+    assert "binaries/win64/TorqueProfile.dll" in out["binaries"]
