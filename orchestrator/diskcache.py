@@ -175,6 +175,7 @@ class SharedExtractionCache:
         """
         if self.closed:
             raise OrchestratorError("extraction cache is closed", file=self.root)
+        self.root.mkdir(mode=0o700, parents=True, exist_ok=True)   # deleted since: anew
         for n in range(self.MAX_COPIES):
             folder = self.root / f"{sha256[:32]}-{n}"
             lock = open(f"{folder}.lock", "a+b")

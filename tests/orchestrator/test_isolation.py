@@ -155,6 +155,26 @@ def test_isolated_run_is_bit_identical_and_keeps_rollback(tmp_path, osc, crash):
             assert "F" not in b.manifest["adaptive"]["cannot_roll_back"]
 
 
+
+def test_cache_folder_deleted_between_two_runs_is_made_again(tmp_path, osc, crash_fmu,
+                                                             monkeypatch):
+    """The cache folder may be deleted between two runs of one process: the second run
+    extracts and builds the proxy anew (no stale path of the first), with the same bits."""
+    import shutil
+
+    from orchestrator import isolation
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("ORCHESTRATOR_CACHE_DIR", str(cache))
+    monkeypatch.setattr(isolation, "_STATE", {})
+    ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="none")
+    a = simulate(ssp, stop_time=0.2, step=H, progress=False, isolate=["F"])
+    assert any(cache.glob("isolate_proxy-*.so")) and any((cache / "extract").iterdir())
+    shutil.rmtree(cache)
+    b = simulate(ssp, stop_time=0.2, step=H, progress=False, isolate=["F"])
+    assert a.status == b.status == "ok"
+    assert a.data.tobytes() == b.data.tobytes()
+    assert any(cache.glob("isolate_proxy-*.so"))
+
 def test_crash_through_the_api_raises_with_the_partial_result(tmp_path, osc, crash):
     crash_fmu, named = crash
     ssp = crash_system(tmp_path / "sys", crash_fmu, osc, fault="segv")
