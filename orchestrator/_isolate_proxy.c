@@ -1,9 +1,15 @@
-/* Isolation proxy: an FMI 2.0 co-simulation and Model Exchange library (its Model Exchange calls
- * in _isolate_proxy_me.c; FMI 3.0, its layer _isolate_proxy3.c, both included at the end) that the master loads in place of an FMU's own binary
- * (orchestrator/isolation.py). Each instance starts a host process
- * (_isolate_host.c) that loads the real binary, and forwards every FMI call over a shared-memory
- * channel (_isolate.h). To the master (the Python loop and the C kernels alike) it is an FMU
- * with the FMI 2.0 signatures, so nothing in the master changes.
+/* Isolation proxy: an FMI 2.0 and FMI 3.0 co-simulation and Model Exchange library that the
+ * master loads in place of an FMU's own binary (orchestrator/isolation.py). Each instance starts
+ * a host process (_isolate_host.c) that loads the real binary, and forwards every FMI call over
+ * a shared-memory channel (_isolate.h). To the master (the Python loop and the C kernels alike)
+ * it is an FMU with the FMI signatures, so nothing in the master changes.
+ *
+ * This file is what both versions share: the instance (Proxy), the host's start and end, the
+ * round trip (post, wait with the adaptive spin, the host's liveness, the call timeout, an
+ * interrupt), a doStep posted without waiting and collected by the next call, and the value
+ * transfers with the deferred sets and prefetched gets. The FMI calls are in the files
+ * included at the end: FMI 2.0 in _isolate_proxy2.c, its Model Exchange calls in
+ * _isolate_proxy_me.c, FMI 3.0 in _isolate_proxy3.c (one library, one translation unit).
  *
  * Before fmi2Instantiate, isolate_configure(host, library, timeout) names the host program,
  * the real binary and the call timeout for the next instance created on this thread.
@@ -12,11 +18,6 @@
  * host is then killed), the call returns fmi2Fatal after logging what happened; every later
  * call returns fmi2Fatal at once. isolate_failure() gives the details (how it died, the FMI call
  * the host was executing, its pid) for the master's error message.
- *
- * Deferral and prefetch: in step mode fmi2SetReal only records its values, which travel with
- * the next request (a failure is then reported by that call, naming fmi2SetReal); the Reals
- * read by the first fmi2GetReal after an fmi2DoStep are read by the host right after the next
- * fmi2DoStep too and answered from that copy while no other call intervenes.
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -359,10 +360,7 @@ static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
     if (p->inflight) { fmi2Status settled_ = settle(p); \
                        if (settled_ > fmi2Warning) return settled_; }
 
-/* ---------------------------------------------------------------- FMI 2.0 */
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
+/* ---------------------------------------------------------------- the host's start */
 
 static size_t put_str(unsigned char *dst, size_t off, const char *s) {
     size_t len = strlen(s ? s : "") + 1;
@@ -451,368 +449,64 @@ static Proxy *instantiated(Proxy *p, int ok) {
     return p;
 }
 
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
-                              fmi2String resources, const fmi2CallbackFunctions *cb,
-                              fmi2Boolean visible, fmi2Boolean logging) {
-    Proxy *p = calloc(1, sizeof *p);
-    if (!p) return NULL;
-    if (cb) p->cb = *cb;
-    snprintf(p->name, sizeof p->name, "%s", name ? name : "");
-    p->me = type == fmi2ModelExchange;
-    if (start_host(p, 2)) return NULL;
+/* ---------------------------------------------------------------- values */
+
+/* Get n values (nv: their count with arrays; n for scalars) of size bytes each */
+static fmi2Status get_values(Proxy *p, int op, const uint32_t vr[], size_t n, void *out,
+                             size_t size, size_t nv) {
     Channel *ch = p->ch;
-    size_t off = put_str(ch->req_data, 0, name);
-    off = put_str(ch->req_data, off, guid);
-    off = put_str(ch->req_data, off, resources);
-    ch->i0 = visible;
-    ch->i1 = logging;
-    ch->n1 = (uint64_t)type;
-    return instantiated(p, off != (size_t)-1);
-}
-
-void fmi2FreeInstance(fmi2Component c) {
-    Proxy *p = c;
-    if (!p) return;
-    iso_spin_report(&p->spin, "proxy");
-    if (p->inflight && !p->dead) settle(p);
-    if (!p->dead) {
-        if (!p->fatal) call(p, OP_FREE);
-        if (!p->dead) {
-            int status;
-            if (p->fatal) kill(p->pid, SIGKILL);
-            waitpid(p->pid, &status, 0);
-        }
-    }
-    munmap(p->ch, sizeof(Channel));
-    close(p->fd);
-    free(p->strbuf);
-    free(p->strptr);
-    free(p);
-}
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
-                               const fmi2String cat[]) {
-    PROXY(c);
-    size_t off = 0;
-    for (size_t i = 0; i < n; i++)
-        if ((off = put_str(p->ch->req_data, off, cat[i])) == (size_t)-1) return fmi2Error;
-    p->ch->i0 = on;
-    p->ch->n0 = n;
-    return plain(p, OP_DEBUG_LOGGING);
-}
-
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol,
-                               fmi2Real start, fmi2Boolean stopDefined, fmi2Real stop) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    ch->i0 = tolDefined; ch->d0 = tol; ch->d1 = start; ch->i1 = stopDefined; ch->d2 = stop;
-    p->time = start;
-    return plain(p, OP_SETUP);
-}
-
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    PROXY(c);
-    return plain(p, OP_ENTER_INIT);
-}
-
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    PROXY(c);
-    fmi2Status st = plain(p, OP_EXIT_INIT);
-    p->step_mode = st <= fmi2Warning;
-    return st;
-}
-
-fmi2Status fmi2Terminate(fmi2Component c) {
-    PROXY(c);
-    p->step_mode = 0;
-    return plain(p, OP_TERMINATE);
-}
-
-fmi2Status fmi2Reset(fmi2Component c) {
-    PROXY(c);
-    p->step_mode = 0;
-    return plain(p, OP_RESET);
-}
-
-static fmi2Status get_values(Proxy *p, int op, const fmi2ValueReference vr[], size_t n,
-                             void *out, size_t size) {
-    Channel *ch = p->ch;
-    if (!fits(p, 4 * n) || !fits(p, size * n)) return fmi2Error;
+    if (!fits(p, 4 * n) || !fits(p, size * nv)) return fmi2Error;
     memcpy(ch->req_data, vr, 4 * n);
     ch->n0 = n;
+    ch->n1 = nv;
     fmi2Status st = call(p, op);
-    if (st <= fmi2Warning) memcpy(out, ch->resp_data, size * n);
+    if (st <= fmi2Warning) memcpy(out, ch->resp_data, size * nv);
     return st;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                       fmi2Real value[]) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    if (p->pf_valid && n == ch->npf && memcmp(vr, ch->pf_vr, 4 * n) == 0) {
-        memcpy(value, ch->pf_val, 8 * n);
-        return (fmi2Status)ch->pf_status;
-    }
-    if (p->after_step && n <= ISO_MAXPF && ch->nbatch == 0) {
-        memcpy(ch->pf_vr, vr, 4 * n);    /* read these after the next fmi2DoStep */
-        ch->npf = (uint32_t)n;
-    }
-    p->after_step = 0;
-    return get_values(p, OP_GET_REAL, vr, n, value, sizeof(fmi2Real));
-}
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          fmi2Integer value[]) {
-    PROXY(c);
-    return get_values(p, OP_GET_INTEGER, vr, n, value, sizeof(fmi2Integer));
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          fmi2Boolean value[]) {
-    PROXY(c);
-    return get_values(p, OP_GET_BOOLEAN, vr, n, value, sizeof(fmi2Boolean));
-}
-
-static fmi2Status take_strings(Proxy *p, size_t n, fmi2String value[]) {
-    Channel *ch = p->ch;
-    size_t len = (size_t)ch->n1;
-    if (len > p->strcap) {
-        char *b = realloc(p->strbuf, len);
-        if (!b) return fmi2Error;
-        p->strbuf = b;
-        p->strcap = len;
-    }
-    memcpy(p->strbuf, ch->resp_data, len);
-    const char *s = p->strbuf;
-    for (size_t i = 0; i < n; i++) {
-        value[i] = s;
-        s += strlen(s) + 1;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                         fmi2String value[]) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    if (!fits(p, 4 * n)) return fmi2Error;
-    memcpy(ch->req_data, vr, 4 * n);
-    ch->n0 = n;
-    fmi2Status st = call(p, OP_GET_STRING);
-    if (st <= fmi2Warning && take_strings(p, n, value) != fmi2OK) return fmi2Error;
-    return st;
-}
-
-static fmi2Status set_values(Proxy *p, int op, const fmi2ValueReference vr[], size_t n,
-                             const void *v, size_t size) {
+static fmi2Status set_values(Proxy *p, int op, const uint32_t vr[], size_t n, const void *v,
+                             size_t size, size_t nv) {
     Channel *ch = p->ch;
     size_t off = align8(4 * n);
-    if (!fits(p, off + size * n)) return fmi2Error;
+    if (!fits(p, off + size * nv)) return fmi2Error;
     memcpy(ch->req_data, vr, 4 * n);
-    memcpy(ch->req_data + off, v, size * n);
+    memcpy(ch->req_data + off, v, size * nv);
     ch->n0 = n;
+    ch->n1 = nv;
     return plain(p, op);
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                       const fmi2Real value[]) {
-    PROXY(c);
+/* A get of n scalar Reals: answered from the copy the host read right after the last step
+ * when they are the ones read then (1, *st its status); else, the first get after a step,
+ * they are marked to be read after the next step (0: ask the host) */
+static int prefetched(Proxy *p, const uint32_t vr[], size_t n, double out[], int *st) {
     Channel *ch = p->ch;
-    p->pf_valid = 0;
-    p->after_step = 0;
-    if (p->step_mode && n <= ISO_MAXP) {
-        if (ch->npend + n > ISO_MAXP || ch->nbatch == ISO_MAXB) {
-            fmi2Status st = call(p, OP_NONE);        /* send what waits first */
-            if (st > fmi2Warning) return st;
-        }
-        memcpy(ch->pend_vr + ch->npend, vr, 4 * n);
-        memcpy(ch->pend_val + ch->npend, value, 8 * n);
-        ch->npend += (uint32_t)n;
-        ch->batch_end[ch->nbatch++] = ch->npend;
-        return fmi2OK;
+    if (p->pf_valid && n == ch->npf && memcmp(vr, ch->pf_vr, 4 * n) == 0) {
+        memcpy(out, ch->pf_val, 8 * n);
+        *st = ch->pf_status;
+        return 1;
     }
-    return set_values(p, OP_SET_REAL, vr, n, value, sizeof(fmi2Real));
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          const fmi2Integer value[]) {
-    PROXY(c);
-    return set_values(p, OP_SET_INTEGER, vr, n, value, sizeof(fmi2Integer));
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          const fmi2Boolean value[]) {
-    PROXY(c);
-    return set_values(p, OP_SET_BOOLEAN, vr, n, value, sizeof(fmi2Boolean));
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                         const fmi2String value[]) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    size_t off = align8(4 * n);
-    if (!fits(p, off)) return fmi2Error;
-    memcpy(ch->req_data, vr, 4 * n);
-    for (size_t i = 0; i < n; i++)
-        if ((off = put_str(ch->req_data, off, value[i])) == (size_t)-1) return fmi2Error;
-    ch->n0 = n;
-    return plain(p, OP_SET_STRING);
-}
-
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    ch->d0 = t;
-    ch->d1 = h;
-    ch->i0 = noSetPrior;
-    p->time = t;
-    if (p->async_step) {               /* the host steps while the master goes on */
-        p->pf_valid = 0;
-        p->after_step = 0;
-        post(p, OP_DO_STEP);
-        p->inflight = 1;
-        return fmi2OK;
+    if (p->after_step && n <= ISO_MAXPF && ch->nbatch == 0) {
+        memcpy(ch->pf_vr, vr, 4 * n);
+        ch->npf = (uint32_t)n;
     }
-    fmi2Status st = plain(p, OP_DO_STEP);
-    step_done(p, st);
-    return st;
+    return 0;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c) {
-    PROXY(c);
-    return plain(p, OP_CANCEL_STEP);
+/* The response's ch->n1 bytes (strings, binaries) copied into the instance's buffer, which the
+ * caller may read until the next such get (FMI's rule); NULL when out of memory */
+static const char *kept(Proxy *p) {
+    size_t len = (size_t)p->ch->n1;
+    if (len > p->strcap) {
+        char *b = realloc(p->strbuf, len);
+        if (!b) return NULL;
+        p->strbuf = b;
+        p->strcap = len;
+    }
+    if (len) memcpy(p->strbuf, p->ch->resp_data, len);
+    return p->strbuf ? p->strbuf : "";    /* nothing asked, nothing kept yet */
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    PROXY(c);
-    p->ch->handle = (uint64_t)(uintptr_t)*state;
-    fmi2Status st = plain(p, OP_GET_STATE);
-    if (st <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)p->ch->handle;
-    return st;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    PROXY(c);
-    p->ch->handle = (uint64_t)(uintptr_t)state;
-    return plain(p, OP_SET_STATE);
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    PROXY(c);
-    p->ch->handle = (uint64_t)(uintptr_t)*state;
-    fmi2Status st = plain(p, OP_FREE_STATE);
-    if (st <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)p->ch->handle;
-    return st;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    PROXY(c);
-    p->ch->handle = (uint64_t)(uintptr_t)state;
-    fmi2Status st = plain(p, OP_STATE_SIZE);
-    if (st <= fmi2Warning) *size = (size_t)p->ch->n1;
-    return st;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
-                                 size_t size) {
-    PROXY(c);
-    if (!fits(p, size)) return fmi2Error;
-    p->ch->handle = (uint64_t)(uintptr_t)state;
-    p->ch->n0 = size;
-    fmi2Status st = plain(p, OP_SERIALIZE);
-    if (st <= fmi2Warning) memcpy(bytes, p->ch->resp_data, size);
-    return st;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
-                                   fmi2FMUstate *state) {
-    PROXY(c);
-    if (!fits(p, size)) return fmi2Error;
-    memcpy(p->ch->req_data, bytes, size);
-    p->ch->n0 = size;
-    fmi2Status st = plain(p, OP_DESERIALIZE);
-    if (st <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)p->ch->handle;
-    return st;
-}
-
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
-                                        const fmi2ValueReference z[], size_t nz,
-                                        const fmi2Real dv[], fmi2Real dz[]) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    size_t off = align8(4 * (nu + nz));
-    if (!fits(p, off + 8 * nu) || !fits(p, 8 * nz)) return fmi2Error;
-    memcpy(ch->req_data, u, 4 * nu);
-    memcpy(ch->req_data + 4 * nu, z, 4 * nz);
-    memcpy(ch->req_data + off, dv, 8 * nu);
-    ch->n0 = nu;
-    ch->n1 = nz;
-    fmi2Status st = plain(p, OP_DIR_DERIV);
-    if (st <= fmi2Warning) memcpy(dz, ch->resp_data, 8 * nz);
-    return st;
-}
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                       const fmi2Integer order[], const fmi2Real value[]) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    size_t off = align8(4 * n);
-    if (!fits(p, 2 * off + 8 * n)) return fmi2Error;
-    memcpy(ch->req_data, vr, 4 * n);
-    memcpy(ch->req_data + off, order, 4 * n);
-    memcpy(ch->req_data + 2 * off, value, 8 * n);
-    ch->n0 = n;
-    return plain(p, OP_SET_IN_DERIV);
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                        size_t n, const fmi2Integer order[], fmi2Real value[]) {
-    PROXY(c);
-    Channel *ch = p->ch;
-    size_t off = align8(4 * n);
-    if (!fits(p, 2 * off) || !fits(p, 8 * n)) return fmi2Error;
-    memcpy(ch->req_data, vr, 4 * n);
-    memcpy(ch->req_data + off, order, 4 * n);
-    ch->n0 = n;
-    fmi2Status st = plain(p, OP_GET_OUT_DERIV);
-    if (st <= fmi2Warning) memcpy(value, ch->resp_data, 8 * n);
-    return st;
-}
-
-static fmi2Status status_of(Proxy *p, int op, fmi2StatusKind s, void *out, size_t size) {
-    p->ch->i0 = s;
-    fmi2Status st = plain(p, op);
-    if (st <= fmi2Warning) memcpy(out, p->ch->resp_data, size);
-    return st;
-}
-
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    PROXY(c);
-    return status_of(p, OP_GET_STATUS, s, value, sizeof *value);
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    PROXY(c);
-    return status_of(p, OP_GET_REAL_STATUS, s, value, sizeof *value);
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    PROXY(c);
-    return status_of(p, OP_GET_INTEGER_STATUS, s, value, sizeof *value);
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    PROXY(c);
-    return status_of(p, OP_GET_BOOLEAN_STATUS, s, value, sizeof *value);
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    PROXY(c);
-    p->ch->i0 = s;
-    fmi2Status st = plain(p, OP_GET_STRING_STATUS);
-    if (st <= fmi2Warning && take_strings(p, 1, value) != fmi2OK) return fmi2Error;
-    return st;
-}
-
+#include "_isolate_proxy2.c"
 #include "_isolate_proxy_me.c"
 #include "_isolate_proxy3.c"

@@ -78,47 +78,14 @@ fmi3Status fmi3Reset(fmi3Instance instance) { return (fmi3Status)fmi2Reset(insta
 
 /* ---------------------------------------------------------------- values */
 
-static fmi3Status get3(Proxy *p, int op, const fmi3ValueReference vr[], size_t n, void *out,
-                       size_t size, size_t nv) {
-    Channel *ch = p->ch;
-    if (!fits(p, 4 * n) || !fits(p, size * nv)) return fmi3Error;
-    memcpy(ch->req_data, vr, 4 * n);
-    ch->n0 = n;
-    ch->n1 = nv;
-    fmi3Status st = (fmi3Status)call(p, op);
-    if (st <= fmi3Warning) memcpy(out, ch->resp_data, size * nv);
-    return st;
-}
-
-static fmi3Status set3(Proxy *p, int op, const fmi3ValueReference vr[], size_t n,
-                       const void *v, size_t size, size_t nv) {
-    Channel *ch = p->ch;
-    size_t off = align8(4 * n);
-    if (!fits(p, off + size * nv)) return fmi3Error;
-    memcpy(ch->req_data, vr, 4 * n);
-    memcpy(ch->req_data + off, v, size * nv);
-    ch->n0 = n;
-    ch->n1 = nv;
-    return (fmi3Status)plain(p, op);
-}
-
 /* Float64 is FMI 2.0's Real: deferred in step mode, prefetched after fmi3DoStep (scalars) */
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
                           fmi3Float64 values[], size_t nv) {
     PROXY3(instance);
-    Channel *ch = p->ch;
-    if (nv == n) {
-        if (p->pf_valid && n == ch->npf && memcmp(vr, ch->pf_vr, 4 * n) == 0) {
-            memcpy(values, ch->pf_val, 8 * n);
-            return (fmi3Status)ch->pf_status;
-        }
-        if (p->after_step && n <= ISO_MAXPF && ch->nbatch == 0) {
-            memcpy(ch->pf_vr, vr, 4 * n);    /* read these after the next fmi3DoStep */
-            ch->npf = (uint32_t)n;
-        }
-    }
+    int st;
+    if (nv == n && prefetched(p, vr, n, values, &st)) return (fmi3Status)st;
     p->after_step = 0;
-    return get3(p, OP_GET_REAL, vr, n, values, sizeof(fmi3Float64), nv);
+    return (fmi3Status)get_values(p, OP_GET_REAL, vr, n, values, sizeof(fmi3Float64), nv);
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
@@ -128,19 +95,19 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         return (fmi3Status)fmi2SetReal(instance, vr, n, values);
     p->pf_valid = 0;
     p->after_step = 0;
-    return set3(p, OP_SET_REAL, vr, n, values, sizeof(fmi3Float64), nv);
+    return (fmi3Status)set_values(p, OP_SET_REAL, vr, n, values, sizeof(fmi3Float64), nv);
 }
 
 #define VALUES3(T, CT, GET, SET)                                                              \
 fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,         \
                       CT values[], size_t nv) {                                               \
     PROXY3(instance);                                                                         \
-    return get3(p, GET, vr, n, values, sizeof(CT), nv);                                       \
+    return (fmi3Status)get_values(p, GET, vr, n, values, sizeof(CT), nv);                     \
 }                                                                                             \
 fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,         \
                       const CT values[], size_t nv) {                                         \
     PROXY3(instance);                                                                         \
-    return set3(p, SET, vr, n, values, sizeof(CT), nv);                                       \
+    return (fmi3Status)set_values(p, SET, vr, n, values, sizeof(CT), nv);                     \
 }
 
 VALUES3(Float32, fmi3Float32, OP_GET_FLOAT32, OP_SET_FLOAT32)
@@ -177,15 +144,9 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], s
     ch->n1 = n;
     fmi3Status st = (fmi3Status)call(p, OP_GET_BINARY);
     if (st > fmi3Warning) return st;
-    size_t len = (size_t)ch->n1;            /* the sizes, then the bytes: kept to the next get */
-    if (len > p->strcap) {
-        char *b = realloc(p->strbuf, len);
-        if (!b) return fmi3Error;
-        p->strbuf = b;
-        p->strcap = len;
-    }
-    memcpy(p->strbuf, ch->resp_data, len);
-    const unsigned char *b = (const unsigned char *)p->strbuf + 8 * n;
+    const char *kb = kept(p);               /* the sizes, then the bytes */
+    if (!kb) return fmi3Error;
+    const unsigned char *b = (const unsigned char *)kb + 8 * n;
     for (size_t i = 0; i < n; i++) {
         sizes[i] = ((const size_t *)ch->resp_data)[i];
         values[i] = b;

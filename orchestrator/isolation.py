@@ -13,8 +13,9 @@ An isolated component is an :class:`IsolatedInstance` (FMI 2.0 co-simulation) or
 :class:`IsolatedFMI3Instance` (FMI 3.0 co-simulation): the same object as the in-process
 :class:`~orchestrator.fmu_instance.FMUInstance` or
 :class:`~orchestrator.fmi3_instance.FMI3Instance` (same extraction, capabilities, logging and
-entry points), except that FMPy loads the *isolation proxy* (``_isolate_proxy.c`` with its FMI
-3.0 layer ``_isolate_proxy3.c``) in place of the FMU's binary. The proxy is one C library with
+entry points), except that FMPy loads the *isolation proxy* (``_isolate_proxy.c``, the round
+trip both versions share, with its FMI 2.0 layer ``_isolate_proxy2.c`` and its FMI 3.0 layer
+``_isolate_proxy3.c``) in place of the FMU's binary. The proxy is one C library with
 the FMI 2.0 and the FMI 3.0 co-simulation functions: each instance starts the host program
 (``_isolate_host.c``, FMI 3.0 calls in ``_isolate_host3.c``), which loads the real binary in a
 child process, and forwards every call over shared memory (``_isolate.h``: the same ops, round
@@ -75,8 +76,8 @@ ANNOTATION_TYPE = "org.orchestrator.isolation"
 ABI = 2
 HERE = Path(__file__).resolve().parent
 SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c",
-           HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c", HERE / "_isolate_proxy_me.c",
-           HERE / "_isolate_host_me.c")
+           HERE / "_isolate_proxy2.c", HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c",
+           HERE / "_isolate_proxy_me.c", HERE / "_isolate_host_me.c")
 CFLAGS = ("-O2", "-std=gnu11", "-Wall")
 ALIVE, EXITED, SIGNALLED, TIMED_OUT, INTERRUPTED = range(5)
 
@@ -126,8 +127,8 @@ def _compile(cc, inc, target, source, shared):
 def build():
     """``(proxy library path, host program path)``, compiled on first use; FMUError if the
     platform cannot isolate or the build fails."""
-    if "paths" in _STATE:
-        return _STATE["paths"]
+    if "paths" in _STATE and all(p.is_file() for p in _STATE["paths"]):
+        return _STATE["paths"]      # (else the cache folder was deleted meanwhile: build again)
     if not sys.platform.startswith("linux"):
         raise FMUError(f"isolated components need Linux (memfd, futex); this is {sys.platform}")
     cc = os.environ.get("CC") or "cc"
