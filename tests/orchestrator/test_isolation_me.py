@@ -231,19 +231,37 @@ def test_native_twin_through_me_isolated_gives_the_in_process_bits(native_fmus,
 
 def test_in_process_me_crash_is_named_by_the_breadcrumbs(tmp_path, osc, crash_fmu_me):
     """Not isolated, a segfault in fmi2GetDerivatives takes the process down (as a
-    co-simulation FMU's does: tests/orchestrator/test_inproc_crash.py, where the rows flushed
-    before it are checked); the breadcrumbs name the component, its integration and the
-    step."""
+    co-simulation FMU's does: tests/orchestrator/test_inproc_crash.py). The run is long
+    enough (5000 macro steps before the fault: several flushes) for its rows to be flushed
+    first: results.csv keeps whole rows, each the bits of the same run without the fault,
+    the manifest says 'incomplete' and how many rows it flushed; the breadcrumbs name the
+    component, its integration and the step."""
     from orchestrator import breadcrumbs
-    ssp = crash_system(tmp_path / "sys", crash_fmu_me, osc, fault="segv", where="derivatives")
+    h, fail = 1e-3, 5.0
+    ssp = crash_system(tmp_path / "sys", crash_fmu_me, osc, fault="segv", where="derivatives",
+                       fail_time=fail)
     out, crumbs = tmp_path / "out", tmp_path / "crumbs"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssp), "--step", str(H),
-                        "--stop-time", "1", "--out", str(out), "--quiet", "--breadcrumbs",
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssp), "--step", str(h),
+                        "--stop-time", "6", "--out", str(out), "--quiet", "--breadcrumbs",
                         str(crumbs)], capture_output=True, text=True, timeout=120)
     assert p.returncode == -11, p.stderr                        # SIGSEGV
     where = breadcrumbs.describe(breadcrumbs.read(crumbs))
     assert where == ("in the integration of its states (fmi2SetTime, fmi2GetDerivatives, ...) "
-                     "of component 'F' at t=0.5 (stepping)"), where
+                     "of component 'F' at t=5 (stepping)"), where
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "incomplete"
+    written = man["results_written"]["rows"]
+    text = (out / "results.csv").read_text()
+    assert text.endswith("\n")                  # whole rows: each flush writes whole lines
+    header, rows = _rows(out)
+    assert 0 < written <= len(rows) <= round(fail / h) + 1      # rows up to t = 5 s at most
+    assert rows[written - 1][0] == pytest.approx(man["results_written"]["time"])
+    ok = simulate(crash_system(tmp_path / "ok", crash_fmu_me, osc, fault="none"),
+                  stop_time=fail, step=h, progress=False)
+    assert header == ["time", *ok.names]
+    kept = np.array(rows)
+    want = np.column_stack([ok.time, ok.data])[:len(kept)]
+    assert kept.tobytes() == want.tobytes()      # the flushed rows are the run's own bits
 
 
 def test_sigterm_ends_an_in_process_me_hang_with_its_results(tmp_path, osc, crash_fmu_me):
