@@ -92,6 +92,8 @@ typedef struct {
     int async_step;          /* fmi2DoStep returns once posted (isolate_async_step) */
     int inflight;            /* such an fmi2DoStep has not been collected yet */
     int step_failed;         /* the last collected one failed: its status was returned */
+    int step_terminated;     /* FMI 3.0: it asked to end the simulation (discarded) */
+    double step_last;        /* then its lastSuccessfulTime */
     int settling;            /* collecting it now */
     double timeout;
     IsoSpin spin;
@@ -147,12 +149,13 @@ int isolate_failure(fmi2Component c, int *how, int *code, int *op, int *pid, dou
     return 0;
 }
 
-/* fmi2DoStep of this FMI 2.0 co-simulation instance returns as soon as it is posted (on != 0):
- * the host steps while the master steps the other components; the next call collects the
- * answer, and a failed step is that call's status (isolate_step_failed). -1 if not possible. */
+/* fmi2DoStep or fmi3DoStep of this co-simulation instance returns as soon as it is posted
+ * (on != 0): the host steps while the master steps the other components; the next call
+ * collects the answer, and a failed step is that call's status (isolate_step_failed; FMI 3.0:
+ * terminateSimulation too, isolate_step_terminated). -1 if not possible. */
 int isolate_async_step(fmi2Component c, int on) {
     Proxy *p = c;
-    if (!p || p->version != 2 || p->me) return -1;
+    if (!p || p->me) return -1;
     p->async_step = on != 0;
     return 0;
 }
@@ -164,6 +167,15 @@ int isolate_step_failed(fmi2Component c, double *t) {
     if (!p || !p->step_failed) return -1;
     *t = p->ch->d0;
     return OP_DO_STEP;
+}
+
+/* 1 if the failed status of the last call came from a posted fmi3DoStep that asked to end
+ * the simulation (its lastSuccessfulTime in *last), else 0 */
+int isolate_step_terminated(fmi2Component c, double *last) {
+    Proxy *p = c;
+    if (!p || !p->step_failed || !p->step_terminated) return 0;
+    *last = p->step_last;
+    return 1;
 }
 
 /* OP_DO_STEP if the host died in an fmi2DoStep that a later call collected (the call to name
@@ -316,14 +328,39 @@ static void step_done(Proxy *p, fmi2Status st) {
     }
 }
 
-/* Collect the answer of an fmi2DoStep posted without waiting (isolate_async_step). A failure
- * is the status of the call that collects it; isolate_step_failed then says so. */
+/* After a posted fmi3DoStep answered (st): its out-arguments as the status, as the
+ * in-process master reads them (orchestrator/fmi3_instance.py): terminateSimulation makes it a
+ * discarded step whose lastSuccessfulTime isolate_step_terminated gives; an early return
+ * cannot be continued from here (steps are posted only when it is not allowed), an error;
+ * eventHandlingNeeded is not used (no event mode) */
+static fmi2Status step_done3(Proxy *p, fmi2Status st) {
+    Channel *ch = p->ch;
+    if (p->dead) return st;
+    if (ch->terminate) {
+        p->step_terminated = 1;
+        p->step_last = ch->last_successful_time;
+        return fmi2Discard;
+    }
+    if (st <= fmi2Warning && ch->early_return) {
+        plog(p, fmi2Error, "fmi3DoStep returned early at lastSuccessfulTime=%.17g (step %.17g "
+             "-> %.17g), which it was not allowed to", ch->last_successful_time, ch->d0,
+             ch->d0 + ch->d1);
+        return fmi2Error;
+    }
+    step_done(p, st);
+    return st;
+}
+
+/* Collect the answer of a doStep posted without waiting (isolate_async_step). A failure is
+ * the status of the call that collects it; isolate_step_failed then says so. */
 static fmi2Status settle(Proxy *p) {
     p->inflight = 0;
     p->settling = 1;
+    p->step_terminated = 0;
     fmi2Status st = answer(p, OP_DO_STEP);
     p->settling = 0;
-    step_done(p, st);
+    if (p->version == 3) st = step_done3(p, st);
+    else step_done(p, st);
     p->step_failed = st > fmi2Warning;
     return st;
 }

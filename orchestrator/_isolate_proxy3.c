@@ -187,6 +187,14 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h,
     ch->d1 = h;
     ch->i0 = noSetPrior;
     p->time = t;
+    if (p->async_step) {               /* the host steps while the master goes on; the call */
+        p->pf_valid = 0;               /* that collects it tells its out-arguments */
+        p->after_step = 0;
+        post(p, OP_DO_STEP);
+        p->inflight = 1;
+        *last = t + h;
+        return fmi3OK;
+    }
     fmi3Status st = (fmi3Status)plain(p, OP_DO_STEP);
     if (p->dead) return st;
     *eventNeeded = ch->event_needed != 0;

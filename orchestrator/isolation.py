@@ -157,6 +157,8 @@ def build():
     lib.isolate_async_step.restype = ctypes.c_int
     lib.isolate_step_failed.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
     lib.isolate_step_failed.restype = ctypes.c_int
+    lib.isolate_step_terminated.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
+    lib.isolate_step_terminated.restype = ctypes.c_int
     lib.isolate_failure_sent.argtypes = [ctypes.c_void_p]
     lib.isolate_failure_sent.restype = ctypes.c_int
     for name in ("isolate_op_name", "isolate_op_name3"):
@@ -297,6 +299,18 @@ class _Isolated:
         return how.value, code.value, call, (t.value if math.isfinite(t.value) else None), \
             pid.value
 
+    def _post_steps(self):
+        """From now on doStep returns as soon as it is posted: the child steps while the
+        master steps the other components, and the next call (the master's get of the
+        outputs, after the others) collects the answer; a failed step is reported by that
+        call as the step's failure (:meth:`raise_status`), an FMI 3.0 step's
+        terminateSimulation as the step's too. For a master that calls nothing of this
+        component between its doStep and its outputs but other components (the Jacobi plans,
+        ``Master._build_plans``). ``ORCHESTRATOR_ISOLATE_POST_STEPS=0`` keeps every step
+        waited for (to measure the difference)."""
+        if self.instantiated and os.environ.get("ORCHESTRATOR_ISOLATE_POST_STEPS") != "0":
+            _STATE["lib"].isolate_async_step(self.component, 1)
+
     def requests(self):
         """Round trips to the child so far (a macro step of inputs, doStep and outputs is
         one)."""
@@ -315,6 +329,11 @@ class _Isolated:
                 if self.instantiated else -1
             if op >= 0:   # a step posted without waiting failed: the call after it said so
                 fname, time = self._op_name(op), step_t.value
+                last = ctypes.c_double()
+                if lib.isolate_step_terminated(self.component, ctypes.byref(last)):
+                    # an FMI 3.0 step that asked to end the simulation (raise_status of
+                    # FMUInstance then ends the run as the in-process step would)
+                    self.terminated_at = last.value if math.isfinite(last.value) else time
             return super().raise_status(fname, status, time)
         how, code, call, t, pid = info
         sent = lib.isolate_failure_sent(self.component)
@@ -373,15 +392,8 @@ class IsolatedInstance(_Isolated, FMUInstance):
     FMU's binary."""
 
     def post_steps(self):
-        """From now on ``fmi2DoStep`` returns as soon as it is posted: the child steps while
-        the master steps the other components, and the next call (the master's fmi2GetReal
-        of the outputs, after the others) collects the answer; a failed step is reported by
-        that call as the step's failure (:meth:`raise_status`). For a master that calls
-        nothing of this component between its doStep and its outputs but other components
-        (the Jacobi plans, ``Master._build_plans``). ``ORCHESTRATOR_ISOLATE_POST_STEPS=0``
-        keeps every step waited for (to measure the difference)."""
-        if self.instantiated and os.environ.get("ORCHESTRATOR_ISOLATE_POST_STEPS") != "0":
-            _STATE["lib"].isolate_async_step(self.component, 1)
+        """Post every fmi2DoStep without waiting (:meth:`_Isolated._post_steps`)."""
+        self._post_steps()
 
     def _slave(self, md):
         self.real_library = self._real_library(md)
@@ -400,6 +412,13 @@ class IsolatedFMI3Instance(_Isolated, FMI3Instance):
         return _ProxyFMU3Slave(self._proxy, guid=md.guid, unzipDirectory=self._tmp,
                                modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=self.name)
+
+    def post_steps(self):
+        """Post every fmi3DoStep without waiting (:meth:`_Isolated._post_steps`), unless the
+        FMU may return early: an early return is continued here, from its
+        lastSuccessfulTime, so such a step is waited for."""
+        if not self.capabilities.early_return:
+            self._post_steps()
 
     def _op_name(self, op):
         return _STATE["lib"].isolate_op_name3(op).decode()

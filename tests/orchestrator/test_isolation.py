@@ -484,3 +484,64 @@ def test_fmu_status_faults_isolated_are_reported_as_in_process(tmp_path, osc, re
     assert a.result.data.tobytes() == b.result.data.tobytes()
     assert b.result.manifest["settings"]["isolated"] == {"F": None}
 
+
+
+@pytest.mark.parametrize("posted", [True, False], ids=["posted", "waited"])
+def test_a_posted_step_returns_at_once_and_its_collecting_call_tells_its_end(crash, posted):
+    """A posted doStep (FMI 2.0 and 3.0 alike) returns before the child has stepped: here the
+    child hangs in it, yet do_step returns, and the get of the outputs that collects it ends
+    with the call timeout, naming the step; waited for, do_step itself ends so."""
+    from fmpy import read_model_description
+
+    from orchestrator.isolation import isolated_class
+    path, named = crash
+    md = read_model_description(str(path))
+    fault, where = (0, 1) if md.fmiVersion == "2.0" else (3, 4)   # value references
+    inst = isolated_class(md)("F", path, md, call_timeout=0.5)
+    try:
+        inst.instantiate()
+        inst.setup_experiment(0.0, 1.0)
+        inst.set_integer([fault, where], [4, 0])             # hang in doStep from t = 0.5
+        inst.set_real([2], [0.5])
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        if posted:
+            inst.post_steps()
+        for k in range(5):
+            inst.do_step(0.1 * k, 0.1)
+            inst.get_real([1])
+        if posted:
+            inst.do_step(0.5, 0.1)        # returns: the child steps (hangs) meanwhile
+            with pytest.raises(ComponentCrashError) as info:
+                inst.get_real([1])
+        else:
+            with pytest.raises(ComponentCrashError) as info:
+                inst.do_step(0.5, 0.1)
+        assert info.value.cause == "timeout" and info.value.call == named("fmi2DoStep")
+        assert str(info.value).startswith(f"component 'F' hung in {named('fmi2DoStep')}")
+    finally:
+        inst.close()
+
+
+@pytest.mark.parametrize("case", ["gain", "terminate", "types"])
+def test_fmi3_posted_steps_give_the_waited_and_the_in_process_bits(cs_fmus, tmp_path, case,
+                                                                  monkeypatch):
+    """Jacobi posts an isolated FMI 3.0 component's fmi3DoStep; its out-arguments come with
+    the call that collects it: terminateSimulation ends the run where in process it does
+    (the same rows and ended_by), and every record is the bits of the run whose steps are
+    waited for and of the in-process run."""
+    components, connections, kw, overrides = FMI3_CASES[case]
+    ssp = write_ssp(tmp_path / case, components, connections, fmus=cs_fmus)
+    names = [c[0] for c in components]
+    runs = []
+    for iso, post in ((None, "1"), (names, "1"), (names, "0")):
+        monkeypatch.setenv("ORCHESTRATOR_ISOLATE_POST_STEPS", post)
+        runs.append(simulate(ssp, stop_time=1.0, record="all", overrides=overrides,
+                             progress=False, algorithm="jacobi", isolate=iso, **kw))
+    a, b, c = runs
+    for r in (b, c):
+        assert r.names == a.names and r.time.tobytes() == a.time.tobytes()
+        assert r.data.tobytes() == a.data.tobytes()
+        assert r.manifest.get("ended_by") == a.manifest.get("ended_by")
+    if case == "terminate":
+        assert a.manifest["ended_by"]["component"] == "A" and a.time[-1] < 1.0
