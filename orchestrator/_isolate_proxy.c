@@ -365,6 +365,22 @@ static fmi2Status settle(Proxy *p) {
     return st;
 }
 
+/* A doStep's arguments into the channel; posted without waiting (1) when this instance
+ * posts its steps (isolate_async_step), else 0 (the caller sends it and waits) */
+static int step_posted(Proxy *p, double t, double h, int noSetPrior) {
+    Channel *ch = p->ch;
+    ch->d0 = t;
+    ch->d1 = h;
+    ch->i0 = noSetPrior;
+    p->time = t;
+    if (!p->async_step) return 0;
+    p->pf_valid = 0;                   /* the host steps while the master goes on */
+    p->after_step = 0;
+    post(p, OP_DO_STEP);
+    p->inflight = 1;
+    return 1;
+}
+
 static fmi2Status call(Proxy *p, int op) {
     if (p->dead) return fmi2Fatal;
     if (p->inflight) {

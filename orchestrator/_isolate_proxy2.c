@@ -182,18 +182,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     PROXY(c);
-    Channel *ch = p->ch;
-    ch->d0 = t;
-    ch->d1 = h;
-    ch->i0 = noSetPrior;
-    p->time = t;
-    if (p->async_step) {               /* the host steps while the master goes on */
-        p->pf_valid = 0;
-        p->after_step = 0;
-        post(p, OP_DO_STEP);
-        p->inflight = 1;
-        return fmi2OK;
-    }
+    if (step_posted(p, t, h, noSetPrior)) return fmi2OK;
     fmi2Status st = plain(p, OP_DO_STEP);
     step_done(p, st);
     return st;

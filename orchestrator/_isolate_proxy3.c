@@ -183,15 +183,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h,
     *last = t;
     PROXY3(instance);
     Channel *ch = p->ch;
-    ch->d0 = t;
-    ch->d1 = h;
-    ch->i0 = noSetPrior;
-    p->time = t;
-    if (p->async_step) {               /* the host steps while the master goes on; the call */
-        p->pf_valid = 0;               /* that collects it tells its out-arguments */
-        p->after_step = 0;
-        post(p, OP_DO_STEP);
-        p->inflight = 1;
+    if (step_posted(p, t, h, noSetPrior)) {    /* the collecting call tells its out-arguments */
         *last = t + h;
         return fmi3OK;
     }
