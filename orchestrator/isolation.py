@@ -13,8 +13,9 @@ An isolated component is an :class:`IsolatedInstance` (FMI 2.0 co-simulation) or
 :class:`IsolatedFMI3Instance` (FMI 3.0 co-simulation): the same object as the in-process
 :class:`~orchestrator.fmu_instance.FMUInstance` or
 :class:`~orchestrator.fmi3_instance.FMI3Instance` (same extraction, capabilities, logging and
-entry points), except that FMPy loads the *isolation proxy* (``_isolate_proxy.c`` with its FMI
-3.0 layer ``_isolate_proxy3.c``) in place of the FMU's binary. The proxy is one C library with
+entry points), except that FMPy loads the *isolation proxy* (``_isolate_proxy.c``, the round
+trip both versions share, with its FMI 2.0 layer ``_isolate_proxy2.c`` and its FMI 3.0 layer
+``_isolate_proxy3.c``) in place of the FMU's binary. The proxy is one C library with
 the FMI 2.0 and the FMI 3.0 co-simulation functions: each instance starts the host program
 (``_isolate_host.c``, FMI 3.0 calls in ``_isolate_host3.c``), which loads the real binary in a
 child process, and forwards every call over shared memory (``_isolate.h``: the same ops, round
@@ -75,8 +76,8 @@ ANNOTATION_TYPE = "org.orchestrator.isolation"
 ABI = 2
 HERE = Path(__file__).resolve().parent
 SOURCES = (HERE / "_isolate.h", HERE / "_isolate_proxy.c", HERE / "_isolate_host.c",
-           HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c", HERE / "_isolate_proxy_me.c",
-           HERE / "_isolate_host_me.c")
+           HERE / "_isolate_proxy2.c", HERE / "_isolate_proxy3.c", HERE / "_isolate_host3.c",
+           HERE / "_isolate_proxy_me.c", HERE / "_isolate_host_me.c")
 CFLAGS = ("-O2", "-std=gnu11", "-Wall")
 ALIVE, EXITED, SIGNALLED, TIMED_OUT, INTERRUPTED = range(5)
 
@@ -126,8 +127,8 @@ def _compile(cc, inc, target, source, shared):
 def build():
     """``(proxy library path, host program path)``, compiled on first use; FMUError if the
     platform cannot isolate or the build fails."""
-    if "paths" in _STATE:
-        return _STATE["paths"]
+    if "paths" in _STATE and all(p.is_file() for p in _STATE["paths"]):
+        return _STATE["paths"]      # (else the cache folder was deleted meanwhile: build again)
     if not sys.platform.startswith("linux"):
         raise FMUError(f"isolated components need Linux (memfd, futex); this is {sys.platform}")
     cc = os.environ.get("CC") or "cc"
@@ -156,6 +157,8 @@ def build():
     lib.isolate_async_step.restype = ctypes.c_int
     lib.isolate_step_failed.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
     lib.isolate_step_failed.restype = ctypes.c_int
+    lib.isolate_step_terminated.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
+    lib.isolate_step_terminated.restype = ctypes.c_int
     lib.isolate_failure_sent.argtypes = [ctypes.c_void_p]
     lib.isolate_failure_sent.restype = ctypes.c_int
     for name in ("isolate_op_name", "isolate_op_name3"):
@@ -296,6 +299,18 @@ class _Isolated:
         return how.value, code.value, call, (t.value if math.isfinite(t.value) else None), \
             pid.value
 
+    def _post_steps(self):
+        """From now on doStep returns as soon as it is posted: the child steps while the
+        master steps the other components, and the next call (the master's get of the
+        outputs, after the others) collects the answer; a failed step is reported by that
+        call as the step's failure (:meth:`raise_status`), an FMI 3.0 step's
+        terminateSimulation as the step's too. For a master that calls nothing of this
+        component between its doStep and its outputs but other components (the Jacobi plans,
+        ``Master._build_plans``). ``ORCHESTRATOR_ISOLATE_POST_STEPS=0`` keeps every step
+        waited for (to measure the difference)."""
+        if self.instantiated and os.environ.get("ORCHESTRATOR_ISOLATE_POST_STEPS") != "0":
+            _STATE["lib"].isolate_async_step(self.component, 1)
+
     def requests(self):
         """Round trips to the child so far (a macro step of inputs, doStep and outputs is
         one)."""
@@ -314,6 +329,11 @@ class _Isolated:
                 if self.instantiated else -1
             if op >= 0:   # a step posted without waiting failed: the call after it said so
                 fname, time = self._op_name(op), step_t.value
+                last = ctypes.c_double()
+                if lib.isolate_step_terminated(self.component, ctypes.byref(last)):
+                    # an FMI 3.0 step that asked to end the simulation (raise_status of
+                    # FMUInstance then ends the run as the in-process step would)
+                    self.terminated_at = last.value if math.isfinite(last.value) else time
             return super().raise_status(fname, status, time)
         how, code, call, t, pid = info
         sent = lib.isolate_failure_sent(self.component)
@@ -372,15 +392,8 @@ class IsolatedInstance(_Isolated, FMUInstance):
     FMU's binary."""
 
     def post_steps(self):
-        """From now on ``fmi2DoStep`` returns as soon as it is posted: the child steps while
-        the master steps the other components, and the next call (the master's fmi2GetReal
-        of the outputs, after the others) collects the answer; a failed step is reported by
-        that call as the step's failure (:meth:`raise_status`). For a master that calls
-        nothing of this component between its doStep and its outputs but other components
-        (the Jacobi plans, ``Master._build_plans``). ``ORCHESTRATOR_ISOLATE_POST_STEPS=0``
-        keeps every step waited for (to measure the difference)."""
-        if self.instantiated and os.environ.get("ORCHESTRATOR_ISOLATE_POST_STEPS") != "0":
-            _STATE["lib"].isolate_async_step(self.component, 1)
+        """Post every fmi2DoStep without waiting (:meth:`_Isolated._post_steps`)."""
+        self._post_steps()
 
     def _slave(self, md):
         self.real_library = self._real_library(md)
@@ -399,6 +412,13 @@ class IsolatedFMI3Instance(_Isolated, FMI3Instance):
         return _ProxyFMU3Slave(self._proxy, guid=md.guid, unzipDirectory=self._tmp,
                                modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=self.name)
+
+    def post_steps(self):
+        """Post every fmi3DoStep without waiting (:meth:`_Isolated._post_steps`), unless the
+        FMU may return early: an early return is continued here, from its
+        lastSuccessfulTime, so such a step is waited for."""
+        if not self.capabilities.early_return:
+            self._post_steps()
 
     def _op_name(self, op):
         return _STATE["lib"].isolate_op_name3(op).decode()
