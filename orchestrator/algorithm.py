@@ -31,6 +31,7 @@ from .graph import algebraic_loops
 from .initialisation import initialise
 from .observers import Layout
 from .progress import fixed_step_ticks, fraction_tick
+from .reuse import kept_master, plan_key
 
 log = logging.getLogger("orchestrator")
 
@@ -96,8 +97,11 @@ class FixedStep(Algorithm):
     def setup(self, system, instances, recorded, sources):
         p = self.plan
         self.system, self.instances, self.recorded = system, instances, recorded
-        self.master = Master(system, instances, p.algorithm, p.extrapolation, recorded,
-                             sources, p.step_multiples)
+        key = plan_key(system, recorded, sources, p.algorithm, p.extrapolation,
+                       p.step_multiples)
+        self.master = kept_master(p.cache, key, instances, lambda: Master(
+            system, instances, p.algorithm, p.extrapolation, recorded, sources,
+            p.step_multiples))
         if self.master.loops:
             log.warning("algebraic loop(s): %s", "; ".join(" -> ".join(lp)
                                                           for lp in self.master.loops))

@@ -29,6 +29,7 @@ read when the base time reaches its communication point. The schedule (which FMU
 weights) is periodic in the base step and precomputed per phase.
 """
 
+import ctypes
 import functools
 import math
 
@@ -370,6 +371,21 @@ class Master:
         self.slots = bind_slots(system, instances, lay, links, sources, self.U)
         self._h = None
         self._phases = None
+        self.compiled = None    # the step kernel's program of these plans (step_kernel)
+        self.program_reuses = 0
+        self.n_steps_done = 0
+
+    def reset(self):
+        """Back to the state of a new master over the same (reset) instances, plans kept
+        (:mod:`orchestrator.reuse`): every value buffer zeroed (Hflat's constant 1.0 put
+        back), no step done."""
+        self.Hflat[:] = 0.0
+        self.Hflat[-1] = 1.0
+        self.Z[:] = 0
+        self.U[:] = 0.0
+        for s in self.slots:
+            for buf in (s.iu_buf, s.bu_buf, s.src_buf):
+                ctypes.memset(buf, 0, ctypes.sizeof(buf))
         self.n_steps_done = 0
 
     # ------------------------------------------------------------------ per-phase plans

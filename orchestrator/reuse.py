@@ -13,7 +13,14 @@ parameter values. Beyond the extracted folders of :class:`~orchestrator.cache.Ex
   terminated and reset (:meth:`~orchestrator.fmu_instance.FMUInstance.reset`: ``fmi2Reset`` /
   ``fmi3Reset``, a new instance from the loaded library if it has structural parameters) and
   waits, library loaded and folder leased, for the next run of the same FMU file under the
-  same component name.
+  same component name;
+* **the fixed-step master's compiled plans** (:class:`~orchestrator.algorithms.Master`: the
+  stepping order, the buffer layout, the gain matrices, the per-phase plans and the C step
+  kernel's program), kept for the next run of the same structure (:func:`plan_key`: the
+  components' FMUs, the connections with their gains, the recorded variables, the algorithm,
+  the extrapolation order and the step multiples) over the very same kept instances (their
+  handles and entry points unchanged); :meth:`~orchestrator.algorithms.Master.reset` then
+  zeroes every value buffer as in a new master.
 
 Rules that keep a run identical to a run in a fresh process (tested to the bit):
 
@@ -25,6 +32,9 @@ Rules that keep a run identical to a run in a fresh process (tested to the bit):
   failed run therefore never hands a used instance on;
 * components in child processes (:mod:`orchestrator.isolation`) and Model Exchange components
   (their integrator is per run) are never pooled;
+* a plan is kept only over instances that are all pooled, and a run with input manipulators
+  (Python callables bound into the plan) keeps none; a failed run's instances are freed, so
+  the next run has new instances and builds its plan anew;
 * every run re-applies all parameter values (SSD, parameter set, overrides) after the reset, as
   in a fresh instance.
 
@@ -36,7 +46,7 @@ from pathlib import Path
 from .cache import ExtractionCache
 from .component import FMI2_CS, FMI3_CS
 
-__all__ = ["RunCache", "take_instance", "give_back"]
+__all__ = ["RunCache", "take_instance", "give_back", "plan_key", "kept_master"]
 
 _POOLED_KINDS = (FMI2_CS, FMI3_CS)
 
@@ -47,17 +57,20 @@ class RunCache(ExtractionCache):
 
     Attributes
     ----------
-    system_reuses, instance_reuses : int
+    system_reuses, instance_reuses, plan_reuses : int
         How many runs took a kept system, how many components a kept instance (which also
-        counts as a reuse of its extracted folder in ``reuses``).
+        counts as a reuse of its extracted folder in ``reuses``), how many runs a kept master
+        (:func:`kept_master`).
     """
 
     def __init__(self, root=None):
         super().__init__(root)
         self._systems = {}    # (folder, sha256, parameter set key) -> (ssd, System)
         self._idle = {}       # (component name, FMU sha256, kind) -> [instance, ...]
+        self._plans = {}      # plan_key -> (instances, their handles, Master)
         self.system_reuses = 0
         self.instance_reuses = 0
+        self.plan_reuses = 0
 
     # ------------------------------------------------------------------ systems
 
@@ -95,10 +108,69 @@ class RunCache(ExtractionCache):
         folders as :meth:`ExtractionCache.close`."""
         idle, self._idle = self._idle, {}
         self._systems.clear()
+        self._plans.clear()
         for insts in idle.values():
             for inst in insts:
                 _close(inst, terminate=False)
         super().close()
+
+
+    # ------------------------------------------------------------------ plans
+
+    def master(self, key, instances, build):
+        """The master of a run: the kept one for ``key`` if it was built over these very
+        instances (same objects, same handles and entry points), reset; else ``build()``,
+        kept for the next run when ``key`` is not None and every instance is pooled."""
+        handles = [_handles(inst) for inst in instances]
+        got = self._plans.get(key) if key is not None else None
+        if (got is not None and len(got[0]) == len(instances)
+                and all(a is b for a, b in zip(got[0], instances, strict=True))
+                and all(_same(a, b) for a, b in zip(got[1], handles, strict=True))):
+            self.plan_reuses += 1
+            got[2].reset()
+            return got[2]
+        self._plans.pop(key, None)       # built over instances freed since: forget it
+        master = build()
+        if key is not None and all(getattr(i, "pool_key", None) is not None
+                                   for i in instances):
+            self._plans[key] = (tuple(instances), handles, master)
+        return master
+
+
+_ENTRY_POINTS = ("c_set_real", "c_get_real", "c_do_step", "c_set_integer", "c_get_integer",
+                 "c_set_boolean", "c_get_boolean")
+
+
+def _handles(inst):
+    c = inst.component
+    return (getattr(c, "value", c), *(getattr(inst, n, None) for n in _ENTRY_POINTS))
+
+
+def _same(a, b):
+    return a[0] == b[0] and all(x is y for x, y in zip(a[1:], b[1:], strict=True))
+
+
+def plan_key(system, recorded, sources, *settings):
+    """Everything a fixed-step master's plans are made of (None: not to be kept): the
+    components' FMUs, every connection (ends, value references, type, gain, offset), the
+    recorded variables and ``settings`` (algorithm, extrapolation, step multiples). Parameter
+    values are not in it: they are set into the instances, never into the plans."""
+    if sources:
+        return None
+    comps = tuple((c.name, c.sha256, c.capabilities.kind) for c in system.components)
+    links = tuple((lk.src, lk.src_var.name, lk.src_var.valueReference, lk.dst,
+                   lk.dst_var.name, lk.dst_var.valueReference, lk.type, lk.gain, lk.offset)
+                  for lk in system.links)
+    rec = tuple((ci, v.name, v.type, v.valueReference) for ci, v in recorded)
+    return (comps, links, rec, tuple(tuple(x) if isinstance(x, list) else x
+                                     for x in settings))
+
+
+def kept_master(cache, key, instances, build):
+    """:meth:`RunCache.master` when ``cache`` is a :class:`RunCache`, else ``build()``."""
+    if isinstance(cache, RunCache) and not cache.closed:
+        return cache.master(key, instances, build)
+    return build()
 
 
 def _system_key(pkg, parameter_set):

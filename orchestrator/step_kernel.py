@@ -376,6 +376,25 @@ def unsupported(master):
     return None
 
 
+def _compile_program(master, blas):
+    """``(errors, comps, arrays, keep, inexact)``: the program of the master's plans (built
+    for the step in ``master._h``), its component table and the arrays it points into; none of
+    it depends on the run's start time, recorder or breadcrumbs, so a kept master reuses it."""
+    comp = _Compiler(master, blas)
+    starts = [comp.phase(*ph) for ph in master._phases]
+    comps = (_Comp * len(master.slots))()
+    for k, s in enumerate(master.slots):
+        inst = s.inst
+        comps[k] = _Comp(inst.component, *(_fn(f) for f in (
+            inst.c_set_real, inst.c_get_real, inst.c_do_step, inst.c_set_integer,
+            inst.c_get_integer, inst.c_set_boolean, inst.c_get_boolean)))
+    arrays = dict(code=(comp.code, np.int64), phase_start=(starts, np.int64),
+                  fconst=(comp.fconst, np.float64), rowptr=(comp.rowptr, np.int64),
+                  gcol=(comp.gcol, np.int64), gval=(comp.gval, np.float64))
+    arrays = {k: np.ascontiguousarray(v, dtype=t) for k, (v, t) in arrays.items()}
+    return comp.errors, comps, arrays, comp.keep, comp.inexact
+
+
 class KernelRunner:
     """Runs steps of a :class:`~orchestrator.algorithms.Master` in the C kernel and records
     them into a :class:`~orchestrator.observers.Recorder` (both fully set up, the outputs after
@@ -391,20 +410,13 @@ class KernelRunner:
             master._build_plans(h)
         self.lib, self.master, self.rec, self.t0, self.h = lib, master, recorder, t0, h
         blas = numpy_blas()
-        comp = _Compiler(master, blas)
-        starts = [comp.phase(*ph) for ph in master._phases]
-        self.errors = comp.errors
-        self.comps = (_Comp * len(master.slots))()
-        for k, s in enumerate(master.slots):
-            inst = s.inst
-            self.comps[k] = _Comp(inst.component, *(_fn(f) for f in (
-                inst.c_set_real, inst.c_get_real, inst.c_do_step, inst.c_set_integer,
-                inst.c_get_integer, inst.c_set_boolean, inst.c_get_boolean)))
-        arrays = dict(code=(comp.code, np.int64), phase_start=(starts, np.int64),
-                      fconst=(comp.fconst, np.float64), rowptr=(comp.rowptr, np.int64),
-                      gcol=(comp.gcol, np.int64), gval=(comp.gval, np.float64))
-        self._arrays = {k: np.ascontiguousarray(v, dtype=t) for k, (v, t) in arrays.items()}
-        self._keep = comp.keep
+        compiled = master.compiled
+        if compiled is not None and compiled[0] == (h, blas) and compiled[1] is master._phases:
+            master.program_reuses += 1      # a kept master (orchestrator.reuse), same plans
+        else:
+            compiled = master.compiled = ((h, blas), master._phases, *_compile_program(
+                master, blas))
+        self.errors, self.comps, self._arrays, self._keep, inexact = compiled[2:]
         a = self._arrays
         dy, dz = recorder.buffers()
         assert master.Hflat.flags.c_contiguous and master.Z.dtype == np.int32
@@ -414,7 +426,7 @@ class KernelRunner:
             a["gcol"].ctypes.data, a["gval"].ctypes.data, master.Hflat.ctypes.data,
             master.Hflat.size, master.Z.ctypes.data, t0, h, master.R, master.ny,
             dz.shape[1], dy.ctypes.data, dz.ctypes.data, *(blas or (None, None, False)))
-        self.label = "c" if not comp.inexact else \
+        self.label = "c" if not inexact else \
             "c (sparse sums: numpy's BLAS not found; multi-term inputs may differ by ulps)"
         # the result record, in the run's breadcrumbs when it has them: the kernel marks every
         # FMI call in it, so a call that never returns (or kills the process) can be named
