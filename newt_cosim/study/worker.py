@@ -1,6 +1,6 @@
 """Runs in a worker process: expand, simulate, KPIs; a batch of runs per task; the process's
-SSP copy and its :class:`~orchestrator.reuse.RunCache` (extracted folders, checked systems and
-reset FMU instances kept between the runs of a study)."""
+SSP copy and its :class:`~orchestrator.reuse.RunCache` (extracted folders, checked systems,
+reset FMU instances and the master's compiled plans kept between the runs of a study)."""
 
 from __future__ import annotations
 
