@@ -48,8 +48,9 @@ HERE = Path(__file__).resolve().parent
 FMUS_SRC = HERE / "fmus_src"
 PHYSICS = FMUS_SRC / "newt_physics"
 # the modules every PythonFMU FMU bundles beside its script (the base class, the declaration
-# vocabulary, the model description and documentation, the exit guard)
-BASE_MODULES = ("newt_fmu_base", "newt_fmu_vars", "newt_fmu_xml", "newt_fmu_exit")
+# vocabulary, the model description and documentation, the exit guard, the Real accessors)
+BASE_MODULES = ("newt_fmu_base", "newt_fmu_vars", "newt_fmu_xml", "newt_fmu_exit",
+                "newt_fmu_access")
 BASE_FILES = tuple(FMUS_SRC / f"{m}.py" for m in BASE_MODULES)
 
 # model name (= class name = modelIdentifier) -> script in fmus_src

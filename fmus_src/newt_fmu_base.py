@@ -51,7 +51,6 @@ variable names) and import nothing of the project but ``newt_physics.units``.
 from __future__ import annotations
 
 import json
-import keyword
 import math
 import operator
 import sys
@@ -63,6 +62,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from newt_fmu_access import accessor, bounded_store, getter
 from newt_fmu_exit import guard_pythonfmu_exit
 from newt_fmu_vars import (
     NOMINALS,
@@ -159,8 +159,8 @@ class NewtFmuBase(Fmi2Slave):
         self._names_all = tuple(names)
         # one C call for every value: fmi2GetFMUstate runs once per macro step under a master
         # that can roll back (orchestrator --tolerance), and a list of getattr is much slower
-        getter = operator.attrgetter(*names)
-        self._get_all = getter if len(names) > 1 else (lambda obj: (getter(obj),))
+        get_all = operator.attrgetter(*names)
+        self._get_all = get_all if len(names) > 1 else (lambda obj: (get_all(obj),))
 
         def table(ok):
             return {t: {i: v.name for i, v in enumerate(cls.VARIABLES) if v.type == t and ok(v)}
@@ -191,10 +191,10 @@ class NewtFmuBase(Fmi2Slave):
         # every output (any type): snapshot before a step, restored if the step fails; with
         # the calculated parameters: snapshot before an initialisation, restored if it fails
         self._out_all = tuple(v.name for v in cls.VARIABLES if v.causality == "output")
-        self._snapshot = _getter(self._out_all)
+        self._snapshot = getter(self._out_all)
         self._computed = self._out_all + tuple(v.name for v in cls.VARIABLES
                                                if v.causality == "calculatedParameter")
-        self._snapshot_computed = _getter(self._computed)
+        self._snapshot_computed = getter(self._computed)
         assert len(self._names_all) == n
         guard_pythonfmu_exit()
 
@@ -440,7 +440,8 @@ class NewtFmuBase(Fmi2Slave):
             names = self._real_get
             if not all(vr in names for vr in key):
                 return self._bad_access(vrs, "Real", False, 0.0)
-            get = _cache(self._real_getters, key, _accessor("get", [names[vr] for vr in key]))
+            get = bounded_store(self._real_getters, key,
+                                accessor("get", [names[vr] for vr in key]))
         return get(self)
 
     def set_real(self, vrs, values):
@@ -457,7 +458,8 @@ class NewtFmuBase(Fmi2Slave):
                     self._bad_access(vrs, "Real", True, 0.0)
                 self._dirty = True
                 return
-            put = _cache(self._real_setters, key, _accessor("set", [table[vr] for vr in key]))
+            put = bounded_store(self._real_setters, key,
+                                accessor("set", [table[vr] for vr in key]))
         if type(values) is list and len(values) == len(key):  # what PythonFMU passes
             put(self, values)
         else:  # as the compiled setter's loop would: a length mismatch raises after a prefix
@@ -663,58 +665,6 @@ class NewtFmuBase(Fmi2Slave):
 _INF = math.inf
 _isfinite = math.isfinite
 _FLOAT_MAX = sys.float_info.max
-
-
-def _getter(names):
-    """``obj -> tuple`` of the attributes ``names`` (``attrgetter`` returns a bare value for
-    one name)."""
-    if len(names) > 1:
-        return operator.attrgetter(*names)
-    return lambda obj, _n=tuple(names): tuple(getattr(obj, n) for n in _n)
-
-
-# a master passes the same few reference lists every step; a host that passes ever new ones
-# (one variable at a time, or random) must not grow the tables without bound
-_CACHE_MAX = 256
-# compiled accessors by (kind, names): pure functions of the names, shared by every instance
-# (the one module-level table; it holds no instance's values)
-_ACCESSORS: dict = {}
-
-
-def _accessor(kind: str, names):
-    """``get(obj) -> [obj.a, obj.b, ..]`` or ``set(obj, values)`` (``obj.a, obj.b, .. = values``)
-    of the attributes ``names``, compiled once: attribute loads and stores in bytecode cost a
-    fraction of ``getattr``/``setattr`` calls. Names that are not identifiers go through
-    ``getattr``/``setattr``."""
-    names = tuple(names)
-    fn = _ACCESSORS.get((kind, names))
-    if fn is not None:
-        return fn
-    if not all(n.isidentifier() and not keyword.iskeyword(n) for n in names) or not names:
-        if kind == "get":
-            def fn(obj, _names=names):
-                return [getattr(obj, n) for n in _names]
-        else:
-            def fn(obj, values, _names=names):
-                for n, v in zip(_names, values, strict=True):
-                    setattr(obj, n, v)
-    else:
-        attrs = ", ".join(f"obj.{n}" for n in names)
-        source = (f"def get(obj):\n    return [{attrs}]\n" if kind == "get" else
-                  f"def set(obj, values):\n    {attrs}, = values\n")
-        namespace: dict = {}
-        exec(compile(source, f"<newt_fmu_base {kind}>", "exec"), {}, namespace)
-        fn = namespace[kind]
-    fn.names = names
-    return _cache(_ACCESSORS, (kind, names), fn)
-
-
-def _cache(table: dict, key, value):
-    """Store ``value`` under ``key`` in a per-instance table of at most ``_CACHE_MAX`` entries."""
-    if len(table) >= _CACHE_MAX:
-        table.clear()
-    table[key] = value
-    return value
 
 
 def _zero(vtype: str):

@@ -7,6 +7,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import build_fmus
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -33,7 +35,7 @@ def test_the_architecture_layout_names_every_part():
              if not p.name.startswith(".") and (p.is_dir() or p.suffix == ".py")
              and p.name not in ("build", "runs") and "egg-info" not in p.name}
     # the modules every PythonFMU FMU bundles (build_fmus.BASE_MODULES)
-    parts |= {"newt_fmu_base.py", "newt_fmu_vars.py", "newt_fmu_xml.py", "newt_fmu_exit.py"}
+    parts |= {f"{m}.py" for m in build_fmus.BASE_MODULES}
     missing = sorted(p for p in parts if p not in layout)
     assert not missing, f"docs/architecture.md's layout table does not name {missing}"
 

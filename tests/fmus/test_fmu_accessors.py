@@ -14,7 +14,7 @@ from types import SimpleNamespace
 
 import pytest
 
-import newt_fmu_base
+import newt_fmu_access
 from newt_fmu_front_kinematics import FrontKinematics
 from newt_fmu_quarter_car import QuarterCar
 from newt_fmu_rigid_longitudinal import RigidLongitudinal
@@ -86,21 +86,21 @@ def test_many_reference_lists_stay_right_and_bounded(tmp_path):
     names = [v.name for v in FrontKinematics.VARIABLES]
     readable = _refs(FrontKinematics, lambda v: True)
     pairs = [(a, b) for a in readable for b in readable]
-    assert len(pairs) > newt_fmu_base._CACHE_MAX
+    assert len(pairs) > newt_fmu_access.CACHE_MAX
     for a, b in pairs:
         assert s.get_real([a, b]) == [getattr(s, names[a]), getattr(s, names[b])]
-    assert len(s._real_getters) <= newt_fmu_base._CACHE_MAX
+    assert len(s._real_getters) <= newt_fmu_access.CACHE_MAX
 
 
 def test_accessor_of_names_that_are_not_identifiers():
     """Names Python cannot write as attributes in code go through getattr/setattr."""
     obj = SimpleNamespace()
     names = ["a.b", "der(x)", "class", "plain"]
-    put = newt_fmu_base._accessor("set", names)
+    put = newt_fmu_access.accessor("set", names)
     put(obj, [1.0, 2.0, 3.0, 4.0])
     assert [getattr(obj, n) for n in names] == [1.0, 2.0, 3.0, 4.0]
-    assert newt_fmu_base._accessor("get", names)(obj) == [1.0, 2.0, 3.0, 4.0]
-    assert newt_fmu_base._accessor("get", [])(obj) == []
+    assert newt_fmu_access.accessor("get", names)(obj) == [1.0, 2.0, 3.0, 4.0]
+    assert newt_fmu_access.accessor("get", [])(obj) == []
 
 
 def _build_counter(s, monkeypatch):
