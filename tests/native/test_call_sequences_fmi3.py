@@ -32,15 +32,11 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
-from hypothesis import HealthCheck, Phase, given, settings
-from test_call_sequences import (
+from call_oracle import (
     ANY,
     CALL_LIMIT,
     ERR,
     ERROR,
-    EXAMPLES,
     INIT,
     INST,
     OK,
@@ -49,10 +45,12 @@ from test_call_sequences import (
     WARNING,
     Runner,
     Worker,
-    _sequence_strategy,
-    check_pending_inputs,
     worker_main,
 )
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
+from hypothesis import HealthCheck, Phase, given, settings
+from test_call_sequences import EXAMPLES, _sequence_strategy, check_pending_inputs
 from test_call_sequences import workers as workers  # noqa: F401 - the fixture
 
 ALLOWED3 = {"setup": {INST}, "enter": {INST}, "exit": {INIT}, "step": {STEP},
@@ -362,10 +360,7 @@ def test_an_fmi3_state_keeps_its_pending_inputs(native_fmi3_fmus, tmp_path_facto
 
 
 def _main():
-    import test_call_sequences
-
-    test_call_sequences.Runner = Runner3  # worker_main builds the runner by this name
-    worker_main(sys.argv[1], sys.argv[2])
+    worker_main(sys.argv[1], sys.argv[2], Runner3)
 
 
 if __name__ == "__main__":
