@@ -22,7 +22,13 @@ import numpy as np
 import pytest
 
 from c_fmus.conftest_helpers import cs_fmus  # noqa: F401 (fixture)
-from crash_fmus.crash_lib import crash_fmu, crash_fmu3, crash_system  # noqa: F401 (fixture)
+from crash_fmus.crash_lib import (  # noqa: F401 (the fixtures)
+    CAUSES,
+    TIMEOUT,
+    crash_fmu,
+    crash_fmu3,
+    crash_system,
+)
 from orch_testlib import fmus, write_ssp  # noqa: F401 (fixture)
 from orchestrator import ComponentCrashError, SimulationError, simulate
 from orchestrator.cli import EXIT_CODES
@@ -31,16 +37,6 @@ from reltest_lib import fault_system, rel_fault_fmu  # noqa: F401 (fixture)
 
 PY = sys.executable
 H = 0.1
-TIMEOUT = 1.0
-
-# fault -> (signal name in the message and manifest, text of the cause)
-CAUSES = {
-    "segv": ("SIGSEGV", "killed by SIGSEGV"),
-    "abort": ("SIGABRT", "killed by SIGABRT"),
-    "exit": (None, "exited with status 3"),
-    "hang": ("SIGKILL", f"did not return within {TIMEOUT:g} s (call timeout); the isolated "
-                        "process"),
-}
 # where -> (the FMU's call named, the master's call it travelled with, time, rows kept)
 WHERE = {
     "doStep": ("fmi2DoStep", "fmi2DoStep", 0.5, 6),

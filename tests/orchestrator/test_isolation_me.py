@@ -24,7 +24,13 @@ from fmpy import read_model_description
 
 from c_fmus.me.build import FMIS, build_all
 from c_fmus.me.models import MODELS
-from crash_fmus.crash_lib import crash_fmu3_me, crash_fmu_me, crash_system  # noqa: F401
+from crash_fmus.crash_lib import (  # noqa: F401 (the fixtures)
+    CAUSES,
+    TIMEOUT,
+    crash_fmu3_me,
+    crash_fmu_me,
+    crash_system,
+)
 from orch_testlib import fmus, write_ssp  # noqa: F401 (fixture)
 from orchestrator import simulate
 from orchestrator.cli import EXIT_CODES
@@ -33,14 +39,6 @@ from orchestrator.model_exchange import ModelExchangeInstance
 from shared_build import shared_build
 
 H = 0.1
-TIMEOUT = 1.0
-CAUSES = {
-    "segv": ("SIGSEGV", "killed by SIGSEGV"),
-    "abort": ("SIGABRT", "killed by SIGABRT"),
-    "exit": (None, "exited with status 3"),
-    "hang": ("SIGKILL", f"did not return within {TIMEOUT:g} s (call timeout); the isolated "
-                        "process"),
-}
 # where -> (the call named, its time: a number or CVode's first time past 0.5 in the step
 # from 0.5, rows kept)
 WHERE = {

@@ -17,6 +17,16 @@ HERE = Path(__file__).resolve().parent
 
 FAULTS = {"none": 0, "segv": 1, "abort": 2, "exit": 3, "hang": 4}
 WHERE = {"doStep": 0, "init": 1, "getReal": 2, "derivatives": 3}
+# the call timeout the tests isolate a hanging double with, s
+TIMEOUT = 1.0
+# fault -> (signal name in the message and manifest, text of the cause) of an isolated double
+CAUSES = {
+    "segv": ("SIGSEGV", "killed by SIGSEGV"),
+    "abort": ("SIGABRT", "killed by SIGABRT"),
+    "exit": (None, "exited with status 3"),
+    "hang": ("SIGKILL", f"did not return within {TIMEOUT:g} s (call timeout); the isolated "
+                        "process"),
+}
 CONNECTORS = [connector("u", "input", unit="m"), connector("y", "output", unit="m")]
 
 
