@@ -4,8 +4,10 @@ A worker that dies (an FMU's segfault) is restarted by its nanny. When that rest
 a loaded machine the new worker process may not start in time, and the nanny then gives up
 without a word), the scheduler keeps the remaining runs queued for a worker that never comes,
 and the study would wait forever. :class:`WorkerWatch` looks at the scheduler's worker count
-once a second while runs are pending. After :data:`GRACE` seconds without any worker it
-starts our own LocalCluster's workers anew (``scale(0)``, then ``scale(n)``), up to
+once a second while runs are pending. After :data:`GRACE` seconds without any worker and
+without any run finishing (a worker that a segfault ends soon after its nanny restarted it may
+come and go between two looks; its finished runs show that the cluster still works) it starts
+our own LocalCluster's workers anew (``scale(0)``, then ``scale(n)``), up to
 :data:`RESTARTS` times; on a cluster that is not ours, or after that, it cancels the pending
 runs and says why in :attr:`WorkerWatch.lost`: the dispatcher then ends the study with a
 :class:`~.errors.ClusterError`, every finished run kept in the journal for a resume.
@@ -57,9 +59,12 @@ class WorkerWatch:
             return 0
 
     def _loop(self):
-        since = None
+        since = seen = None
         while not self._stop.wait(self.poll):
-            if self._workers() or not self.pending():
+            pending = self.pending()
+            keys = frozenset(f.key for f in pending)
+            progressed, seen = keys != seen, keys
+            if progressed or not pending or self._workers():
                 since = None
                 continue
             since = since if since is not None else time.monotonic()

@@ -9,6 +9,7 @@ resumes them.
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 from distributed.nanny import Nanny
@@ -47,7 +48,10 @@ def _study(tmp_path, crash_fmu):
 
 
 @pytest.mark.long  # the default tier has the watch's detection below (the cluster not ours)
-def test_a_cluster_without_workers_is_started_anew(tmp_path, crash_fmu, failing_restart):
+def test_a_cluster_without_workers_is_started_anew(tmp_path, crash_fmu, failing_restart,
+                                                   monkeypatch):
+    # longer than a nanny's healthy restart of a worker on a loaded machine
+    monkeypatch.setattr(watch, "GRACE", 5.0)
     _, spec = _study(tmp_path, crash_fmu)
     st = study.study_from_dict(spec)
     res = study.run_study(st, tmp_path / "out", max_workers=1, progress=False, plots=False,
@@ -73,3 +77,51 @@ def test_a_cluster_that_stays_without_workers_ends_the_study(tmp_path, crash_fmu
                (tmp_path / "out" / "runs.jsonl").read_text().splitlines() if line.strip()]
     assert journal and all(r["status"] in ("ok", "crashed") for r in journal)
     assert any(r["status"] == "crashed" for r in journal)
+
+
+class _Futures:
+    """Pending futures as the dispatcher's ``live`` dict holds them: one finishes per look."""
+
+    def __init__(self, n, finishing):
+        self.keys, self.finishing = [f"runs-{i}" for i in range(n)], finishing
+
+    def __call__(self):
+        if self.finishing and len(self.keys) > 1:
+            self.keys.pop(0)
+        return [type("Future", (), {"key": k})() for k in self.keys]
+
+
+class _Scheduler:
+    """A client and our own cluster whose scheduler never shows a worker when it is looked at."""
+
+    workers: dict = {}
+
+    def __init__(self):
+        self.scaled = []
+
+    def scheduler_info(self):
+        return {"workers": {}}
+
+    def scale(self, n):
+        self.scaled.append(n)
+
+    def wait_for_workers(self, n, timeout):
+        pass
+
+
+@pytest.mark.parametrize("finishing", [True, False])
+def test_the_watch_restarts_a_cluster_only_when_no_run_finishes(finishing):
+    """Workers that a segfault ends soon after their nanny restarted them may come and go
+    between two looks: while runs keep finishing the cluster works and is left alone; with
+    no worker and no run finishing for the grace it is started anew."""
+    sched = _Scheduler()
+    w = watch.WorkerWatch(sched, _Futures(1000, finishing), cluster=sched, n_workers=2,
+                          grace=0.05, restarts=1, poll=0.005)
+    with w:
+        time.sleep(0.5)
+    if finishing:
+        assert (w.restarted, sched.scaled, w.lost) == (0, [], None)
+    else:
+        assert (w.restarted, sched.scaled) == (1, [0, 2])
+        assert w.lost == "the Dask cluster has had no worker for 0.05 s, after starting its " \
+                         "workers anew 1 times"
