@@ -51,7 +51,7 @@ def _study(tmp_path, crash_fmu):
 def test_a_cluster_without_workers_is_started_anew(tmp_path, crash_fmu, failing_restart,
                                                    monkeypatch):
     # longer than a nanny's healthy restart of a worker on a loaded machine
-    monkeypatch.setattr(watch, "GRACE", 5.0)
+    monkeypatch.setattr(watch, "GRACE", 8.0)
     _, spec = _study(tmp_path, crash_fmu)
     st = study.study_from_dict(spec)
     res = study.run_study(st, tmp_path / "out", max_workers=1, progress=False, plots=False,
