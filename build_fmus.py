@@ -52,6 +52,8 @@ PHYSICS = FMUS_SRC / "newt_physics"
 BASE_MODULES = ("newt_fmu_base", "newt_fmu_vars", "newt_fmu_xml", "newt_fmu_exit",
                 "newt_fmu_access")
 BASE_FILES = tuple(FMUS_SRC / f"{m}.py" for m in BASE_MODULES)
+# the FMI 2.0 layer of every FMU's linux64 binary (the win64 one is PythonFMU's own)
+PY_LAYER = FMUS_SRC / "fmi" / "newt_py_fmi2.c"
 
 # model name (= class name = modelIdentifier) -> script in fmus_src
 FMUS: dict[str, str] = {
@@ -126,6 +128,7 @@ def build_id(name: str, resources: list[Path]) -> str:
 
     h = hashlib.sha256()
     h.update(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    h.update(f"{_layer_key()}\n".encode())
     for p in [FMUS_SRC / FMUS[name], *BASE_FILES] + _physics_files():
         h.update(p.relative_to(FMUS_SRC).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
     for p in resources:
@@ -238,6 +241,59 @@ def _installed_pythonfmu():
     return pythonfmu
 
 
+def _layer_key() -> str:
+    """What the linux64 binary is made of: the layer's source and the Python it is built for
+    (its C API is that minor version's)."""
+    return (hashlib.sha256(PY_LAYER.read_bytes()).hexdigest()[:16]
+            + f"-py{sys.version_info[0]}.{sys.version_info[1]}")
+
+
+def python_layer(out_dir: Path) -> Path:
+    """The compiled FMI 2.0 layer (``out_dir/libnewt_py_fmi2-<key>.so``), built once per key
+    with the C compiler ``CC`` (default ``cc``) against this interpreter's headers."""
+    import os
+    import subprocess
+    import sysconfig
+
+    lib = Path(out_dir) / f"libnewt_py_fmi2-{_layer_key()}.so"
+    if lib.is_file():
+        return lib
+    import fmpy
+
+    cc = os.environ.get("CC", "cc")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    tmp = lib.with_suffix(f".{os.getpid()}.tmp")
+    cmd = [cc, "-O2", "-std=c11", "-shared", "-fPIC", "-fvisibility=default",
+           f"-I{sysconfig.get_paths()['include']}", f"-I{headers}", str(PY_LAYER), "-o",
+           str(tmp), "-lpthread"]
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise BuildError(f"compiling {PY_LAYER.name} with {cc!r} failed: {exc} "
+                         "(install gcc, or set CC)") from None
+    if proc.returncode:
+        tmp.unlink(missing_ok=True)
+        raise BuildError(f"compiling {PY_LAYER.name} failed:\n{proc.stderr.strip()}")
+    tmp.replace(lib)
+    return lib
+
+
+def _with_layer(fmu: Path, name: str, lib: Path):
+    """Put ``lib`` in ``fmu`` as its linux64 binary, in place of PythonFMU's."""
+    import zipfile
+
+    member = f"binaries/linux64/{name}.so"
+    out = fmu.with_suffix(".layer")
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        if member not in zin.namelist():
+            raise BuildError(f"{name}: pythonfmu wrote no {member}")
+        for info in zin.infolist():
+            zout.writestr(info, lib.read_bytes() if info.filename == member
+                          else zin.read(info.filename))
+    out.replace(fmu)
+
+
 def build_one(name: str, fmu_dir: Path, force: bool = False) -> BuildResult:
     """Build FMU ``name`` into ``fmu_dir/<name>.fmu`` and validate it."""
     from fmpy import read_model_description
@@ -277,6 +333,7 @@ def build_one(name: str, fmu_dir: Path, force: bool = False) -> BuildResult:
             FmuBuilder.build_FMU(script, dest=tmp_fmu, project_files=project_files,
                                  documentation_folder=doc, canGetAndSetFMUstate=True,
                                  canSerializeFMUstate=True)
+            _with_layer(tmp_fmu, name, python_layer(fmu_dir / ".layer"))
         except BuildError:
             raise
         except Exception as exc:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 import time
 from pathlib import Path
@@ -611,24 +610,26 @@ def test_blank_instance_name_is_refused_at_instantiation(extracted_fmus):
     assert out["after"] == 0.0
 
 
-def test_null_instance_name_aborts_in_pythonfmu(extracted_fmus):
-    """Documents what only PythonFMU's C++ layer decides: fmi2Instantiate with a
-    NULL instanceName builds a std::string from NULL before any of our code runs and aborts
-    the host process (SIGABRT). If this test fails, PythonFMU changed: update docs/fmus.md."""
+def test_null_instance_name_is_refused(extracted_fmus):
+    """fmi2Instantiate with a NULL instanceName returns NULL with a message (PythonFMU 0.7's own
+    layer built a std::string from NULL and aborted the host process)."""
     rc, out, err = _run_probe("null_instance_name", extracted_fmus, timeout=120)
-    assert rc == -signal.SIGABRT, (rc, out, err[-500:])
+    assert rc == 0, (rc, out, err[-500:])
+    assert out["returned"] is False
+    assert any("instanceName is NULL" in m for m in out["messages"]), out
 
 
-def test_pythonfmu_statuses_we_cannot_change(extracted_fmus):
-    """Documents PythonFMU 0.7's C++ decisions: a ModelExchange instantiation
-    of this co-simulation-only FMU is accepted (Python never sees fmuType),
+def test_layer_statuses(extracted_fmus):
+    """The FMI layer's own answers: a ModelExchange instantiation of this co-simulation-only
+    FMU is refused with a message (Python never sees fmuType),
     fmi2GetRealStatus(fmi2LastSuccessfulTime) before any step is NaN with fmi2OK,
-    fmi2ExitInitializationMode answers fmi2OK after a failed initialisation (it ignores what
-    Python returns and the logged status), and a NULL FMU state is fmi2Fatal."""
-    rc, out, err = _run_probe("pythonfmu_statuses", extracted_fmus, timeout=120)
+    fmi2ExitInitializationMode answers fmi2OK after a failed initialisation (the latched error
+    is logged, the next doStep refused), and a NULL FMU state is an fmi2Error."""
+    rc, out, err = _run_probe("layer_statuses", extracted_fmus, timeout=120)
     assert rc == 0, err[-2000:]
-    assert out == {"model_exchange_component": True, "exit_status_after_failed_init": 0,
-                   "last_time_status": 0, "last_time_is_nan": True, "null_state_status": 4}, out
+    assert "me is a co-simulation FMU (fmuType 0 requested)" in out.pop("model_exchange_message")
+    assert out == {"model_exchange_component": False, "exit_status_after_failed_init": 0,
+                   "last_time_status": 0, "last_time_is_nan": True, "null_state_status": 3}, out
 
 
 
