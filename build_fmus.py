@@ -48,9 +48,8 @@ HERE = Path(__file__).resolve().parent
 FMUS_SRC = HERE / "fmus_src"
 PHYSICS = FMUS_SRC / "newt_physics"
 # the modules every PythonFMU FMU bundles beside its script (the base class, the declaration
-# vocabulary, the model description and documentation, the exit guard, the Real accessors)
-BASE_MODULES = ("newt_fmu_base", "newt_fmu_vars", "newt_fmu_xml", "newt_fmu_exit",
-                "newt_fmu_access")
+# vocabulary, the model description and documentation, the Real accessors)
+BASE_MODULES = ("newt_fmu_base", "newt_fmu_vars", "newt_fmu_xml", "newt_fmu_access")
 BASE_FILES = tuple(FMUS_SRC / f"{m}.py" for m in BASE_MODULES)
 # the FMI 2.0 layer of every FMU's linux64 binary (the win64 one is PythonFMU's own)
 PY_LAYER = FMUS_SRC / "fmi" / "newt_py_fmi2.c"

@@ -26,15 +26,14 @@ directly). From that list this base class
   parameters at initialisation; a failed evaluation restores the previous values),
 * checks every Real parameter against its declared ``min``/``max`` (and for being finite) at
   initialisation, before the physics' own checks,
-* follows the FMI 2.0 co-simulation state table where PythonFMU lets Python see the call:
+* follows the FMI 2.0 co-simulation state table where the FMI layer lets Python see the call:
   a call the table forbids, or a doStep with a step that is not finite and > 0 or ends past the
   stopTime, is refused like an fmi2Error (logged, latched: every later doStep returns
-  fmi2Discard until a state from before is restored or the instance is reset). PythonFMU 0.7
-  cannot return fmi2Error from Python: ``do_step() -> False`` is fmi2Discard, every other call
-  returns fmi2OK, an exception is fmi2Fatal (see ``exit_initialization_mode``), and
-* on Linux releases PythonFMU 0.7's static interpreter state before the process exits
-  (``newt_fmu_exit``): its ELF destructor would otherwise touch freed memory at exit and abort
-  the process (docs/native_hosts.md, section 1).
+  fmi2Discard until a state from before is restored or the instance is reset). Neither FMI
+  layer that runs these classes (``fmus_src/fmi/newt_py_fmi2.c`` in the linux64 binary,
+  PythonFMU 0.7's in the win64 one) lets Python return fmi2Error: ``do_step() -> False`` is
+  fmi2Discard, every other call returns fmi2OK, and an exception is fmi2Error (ours) or
+  fmi2Fatal (PythonFMU's; see ``exit_initialization_mode``).
 
 A subclass implements ``_build`` (validate parameters, make physics objects, calculated
 parameters), ``_initial_state``, ``_advance(t, h)`` (integrate the held inputs over one step),
@@ -43,7 +42,7 @@ parameters), ``_initial_state``, ``_advance(t, h)`` (integrate the held inputs o
 
 The declaration helpers are re-exported here, so an FMU script imports everything it needs from
 this module. This module and its siblings (``newt_fmu_vars``, ``newt_fmu_xml``,
-``newt_fmu_exit``) are copied into every FMU under unique names by ``build_fmus.py``; they keep
+``newt_fmu_access``) are copied into every FMU under unique names by ``build_fmus.py``; they keep
 no mutable module-level state (but the table of compiled get/set accessors, pure functions of
 variable names) and import nothing of the project but ``newt_physics.units``.
 """
@@ -63,7 +62,6 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 from newt_fmu_access import accessor, bounded_store, getter
-from newt_fmu_exit import guard_pythonfmu_exit
 from newt_fmu_vars import (
     NOMINALS,
     POSITIVE,
@@ -196,7 +194,6 @@ class NewtFmuBase(Fmi2Slave):
                                                if v.causality == "calculatedParameter")
         self._snapshot_computed = getter(self._computed)
         assert len(self._names_all) == n
-        guard_pythonfmu_exit()
 
     # ------------------------------------------------------------------ hooks for subclasses
     @abstractmethod

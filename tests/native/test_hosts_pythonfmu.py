@@ -1,16 +1,17 @@
-"""The PythonFMU set in the plain C host (cause and figures: docs/native_hosts.md, section 1).
+"""The Python FMU set in the plain C host (docs/native_hosts.md, section 1).
 
-A C host with no Python of its own can run a PythonFMU FMU only with libpython preloaded and
-numpy/scipy on PYTHONPATH. Every FMU then steps correctly; at exit PythonFMU 0.7's ELF
-destructor resets its already destroyed static ``shared_ptr<PyState>`` (a use-after-free), which
-aborts the process (``free(): corrupted unsorted chunks``) for the FMUs whose physics loads
-scipy. The exit guard in ``newt_fmu_exit`` (``_reset_pythonfmu_states``) releases that static
-first; these tests check that it does.
+A C host with no Python of its own can run a Python FMU only with libpython preloaded and
+numpy/scipy on PYTHONPATH. The linux64 binary is our FMI layer (``fmus_src/fmi/newt_py_fmi2.c``):
+it starts the interpreter when the host has none and never finalises it, so no library
+destructor touches Python at exit. PythonFMU 0.7's own layer aborted such hosts at exit (its
+ELF destructor reset an already destroyed static ``shared_ptr<PyState>``), in every process for
+the FMUs whose physics loads scipy, and for any host that kept several of its libraries loaded.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import sysconfig
 from pathlib import Path
@@ -60,21 +61,41 @@ def test_every_pythonfmu_fmu_steps_in_the_c_host(pythonfmu_runs):
 
 
 def test_every_pythonfmu_fmu_exits_cleanly_from_the_c_host(pythonfmu_runs):
-    """Measured without the guard: QuarterCar, FrontKinematics, TorqueProfile abort at exit in
-    every process (SIGABRT), the other three do not; with it none does."""
+    """With PythonFMU 0.7's layer QuarterCar, FrontKinematics and TorqueProfile aborted at exit
+    in every process (SIGABRT); with ours none does."""
     failed = {n: (rc, err) for n, (rc, _, _, err) in pythonfmu_runs.items() if rc != 0}
     assert not failed
+
+
+def test_all_python_fmus_in_one_c_host_kept_loaded_at_exit(python_fmus, pythonfmu_runs,
+                                                            tmp_path_factory):
+    """Every Python FMU in one C host process (own library each), stepped together, the
+    libraries kept loaded at exit (``-K``, as hosts that never unload do): a normal exit, and
+    the first FMU's outputs are those it gives alone."""
+    root = tmp_path_factory.mktemp("pythonfmu_together")
+    specs = {n: host_fmu(f, root / n) for n, f in sorted(python_fmus.items())}
+    first, *others = specs
+    args = specs[first].args() + ["-P", "-K"]
+    for name in others:
+        args += ["-e", specs[name].extra()]
+    proc = run_host(build_c_host(tmp_path_factory), args, timeout=300, env=_python_env())
+    assert proc.returncode == 0 and proc.stdout.endswith("ok\n"), \
+        (proc.returncode, proc.stderr[-500:])
+    assert parse_outputs(proc.stdout) == pythonfmu_runs[first][1]
 
 
 @pytest.mark.long
 def test_fmpy_two_pythonfmu_fmus_no_invalid_access_at_exit(python_fmus):
     """Under valgrind (memcheck on a whole Python process: the long tier), fmpy.simulate_fmu on
     QuarterCar then RigidLongitudinal, normal exit. Without the guard memcheck reports the
-    read-modify-write of the freed PyState block in finalizePythonInterpreter in every run."""
+    read-modify-write of the freed PyState block in finalizePythonInterpreter in every run with
+    PythonFMU 0.7's layer: no invalid access may have a frame in an FMU's binary."""
     if not shutil.which("valgrind"):
         pytest.skip("valgrind not installed (apt-get install valgrind)")
     proc = run_script(Path(__file__).parent / "fmpy_exit_run.py", "--stop", "0.1",
                       python_fmus["QuarterCar"], python_fmus["RigidLongitudinal"], timeout=900,
                       prefix=VALGRIND[:1])
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "finalizePythonInterpreter" not in proc.stderr, proc.stderr[-3000:]
+    blocks = re.split(r"==\d+== \n", proc.stderr)
+    invalid = [b for b in blocks if re.search(r"==\d+== Invalid ", b) and "/binaries/linux64/" in b]
+    assert not invalid, invalid[:3]
