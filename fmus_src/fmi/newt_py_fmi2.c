@@ -79,6 +79,23 @@ static int category_on(const Instance *in, const char *category) {
     return 0;
 }
 
+/* The FMI 2.0 logger takes a printf format: pass the text with '%' doubled (as the native
+ * twins do), so that a '%' in a message (a file name, say) is never read as a conversion. */
+static void emit(const Instance *in, fmi2Status status, const char *category,
+                 const char *text) {
+    size_t n = 0;
+    for (const char *p = text; *p; p++) n += *p == '%' ? 2 : 1;
+    char *esc = malloc(n + 1), *o = esc;
+    if (!esc) return;
+    for (const char *p = text; *p; p++) {
+        if (*p == '%') *o++ = '%';
+        *o++ = *p;
+    }
+    *o = '\0';
+    in->cb.logger(in->cb.componentEnvironment, in->name, status, category, esc);
+    free(esc);
+}
+
 static void log_msg(const Instance *in, fmi2Status status, const char *category,
                     const char *fmt, ...) {
     if (!in->cb.logger || !category_on(in, category)) return;
@@ -87,7 +104,7 @@ static void log_msg(const Instance *in, fmi2Status status, const char *category,
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    in->cb.logger(in->cb.componentEnvironment, in->name, status, category, buf);
+    emit(in, status, category, buf);
 }
 
 static const char *status_category(fmi2Status s) {
@@ -115,8 +132,7 @@ static void drain(Instance *in) {
         PyErr_Clear();
         if (status < fmi2OK || status > fmi2Pending) status = fmi2OK;
         if (text && in->cb.logger && category_on(in, category ? category : ""))
-            in->cb.logger(in->cb.componentEnvironment, in->name, (fmi2Status)status,
-                          category, text);
+            emit(in, (fmi2Status)status, category, text);
         Py_XDECREF(msg);
         Py_XDECREF(cat);
         Py_XDECREF(st);

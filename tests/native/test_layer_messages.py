@@ -44,6 +44,9 @@ SCALES = [
     {"time_scale": 5e-324},      # table times collapse: not strictly increasing
     {"torque_scale": 1e306},     # torques overflow: np.float64(inf) N.m
     {"table_file": ""}, {"table_file": "nope.csv"}, {"table_file": "/nonexistent/x.csv"},
+    # printf conversions in the text: both layers pass it to the logger with '%' doubled, so
+    # a host that formats it (FMPy's logger proxy does) shows the name as it is
+    {"table_file": "/nonexistent/100%s_%n.csv"},
 ]
 
 
@@ -74,6 +77,25 @@ def _compare(twins, params):
 @pytest.mark.parametrize("params", SCALES, ids=lambda p: repr(p))
 def test_invalid_scale_or_file_name_gives_the_twins_message(twins, params):
     assert _compare(twins, params)
+
+
+def test_a_percent_in_a_message_reaches_the_logger_doubled(twins):
+    """The FMI 2.0 logger's message is a printf format: both layers double every '%' of the
+    text (a host that formats it shows the file name as it is; one that does not, FMPy's raw
+    callback here, shows '%%')."""
+    from fmu_helpers import Slave
+
+    raw = []
+    for fmu_dir in twins:
+        s = Slave(fmu_dir, "inst")
+        try:   # the native twin's exitInitializationMode is an Error (FMPy raises)
+            s.init(table_file="/nonexistent/100%s_%n.csv")
+        except Exception:  # noqa: BLE001
+            pass
+        raw.append([m for st, _, m in s.messages if "table_file" in m])
+        s.close()
+    for texts in raw:   # (the two differ in their resources folders only)
+        assert len(texts) == 1 and "= '/nonexistent/100%%s_%%n.csv' is invalid" in texts[0], raw
 
 
 @pytest.mark.parametrize("name", sorted(BAD_CSV))
