@@ -37,10 +37,14 @@ from __future__ import annotations
 import argparse
 import hashlib
 import importlib
+import os
 import re
 import shutil
+import subprocess
 import sys
+import sysconfig
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -250,10 +254,6 @@ def _layer_key() -> str:
 def python_layer(out_dir: Path) -> Path:
     """The compiled FMI 2.0 layer (``out_dir/libnewt_py_fmi2-<key>.so``), built once per key
     with the C compiler ``CC`` (default ``cc``) against this interpreter's headers."""
-    import os
-    import subprocess
-    import sysconfig
-
     lib = Path(out_dir) / f"libnewt_py_fmi2-{_layer_key()}.so"
     if lib.is_file():
         return lib
@@ -262,7 +262,7 @@ def python_layer(out_dir: Path) -> Path:
     cc = os.environ.get("CC", "cc")
     headers = Path(fmpy.__file__).parent / "c-code"
     tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-    cmd = [cc, "-O2", "-std=c11", "-shared", "-fPIC", "-fvisibility=default",
+    cmd = [cc, "-O2", "-std=c11", "-shared", "-fPIC",
            f"-I{sysconfig.get_paths()['include']}", f"-I{headers}", str(PY_LAYER), "-o",
            str(tmp), "-lpthread"]
     lib.parent.mkdir(parents=True, exist_ok=True)
@@ -280,8 +280,6 @@ def python_layer(out_dir: Path) -> Path:
 
 def _with_layer(fmu: Path, name: str, lib: Path):
     """Put ``lib`` in ``fmu`` as its linux64 binary, in place of PythonFMU's."""
-    import zipfile
-
     member = f"binaries/linux64/{name}.so"
     out = fmu.with_suffix(".layer")
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
@@ -452,8 +450,6 @@ if __name__ == "__main__":
     # The README's build command builds everything: the application owns the SSP packing and
     # calls back into this module (loaded as build_fmus) for the FMUs, with this checkout as
     # its root.
-    import os
-
     os.environ["NEWT_ROOT"] = str(HERE)
     from newt_cosim.ssp.build import main as build_everything
 

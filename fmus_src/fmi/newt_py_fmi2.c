@@ -470,7 +470,7 @@ static fmi2Status set_values(fmi2Component c, int m, VType t, const fmi2ValueRef
     LEAVE();
 }
 
-static int from_python(Instance *in, VType t, PyObject *v, void *values, size_t i) {
+static int from_python(VType t, PyObject *v, void *values, size_t i) {
     switch (t) {
     case T_REAL:
         ((fmi2Real *)values)[i] = PyFloat_CheckExact(v) ? PyFloat_AS_DOUBLE(v)
@@ -498,7 +498,6 @@ static int from_python(Instance *in, VType t, PyObject *v, void *values, size_t 
             ((fmi2String *)values)[i] = PyUnicode_AsUTF8(v);
         }
     }
-    (void)in;
     return PyErr_Occurred() ? -1 : 0;
 }
 
@@ -525,7 +524,7 @@ static fmi2Status get_values(fmi2Component c, int m, VType t, const fmi2ValueRef
     }
     PyObject **items = seq ? PySequence_Fast_ITEMS(seq) : NULL;
     for (size_t i = 0; items && i < nvr; i++)
-        if (from_python(in, t, items[i], values, i) < 0) items = NULL;
+        if (from_python(t, items[i], values, i) < 0) items = NULL;
     if (!items) st_ = py_error(in, name);
     else if (t == T_STRING) Py_XSETREF(in->strings, Py_NewRef(seq)); /* keeps the char* */
     Py_XDECREF(seq);
