@@ -139,7 +139,7 @@ class LiftOffStepping:
     """The lift-off stepping of a model's ``Discretisation`` (see the module docstring).
 
     The model sets ``contacts`` (its :class:`Contact` tuple), ``detect_dt`` and ``_stacks = {}``
-    (the cache of :meth:`_stack_for`, and of the sub-step count per step size) and implements:
+    (the cache of :meth:`_stack_for` and of :meth:`_plan`) and implements:
 
     * ``_mode_inputs(u, mode)``: the mode's flow inputs from the held inputs ``u`` (an airborne
       tyre's constant force ``N_t0`` enters as an input);
@@ -185,34 +185,41 @@ class LiftOffStepping:
             v = v.tolist()
         return G.test(*x, *v)
 
+    def _plan(self, dt: float, mode) -> tuple:
+        """Cached ``(n, h, M, G, bounds)`` of a step ``dt`` in ``mode``: the sub-step count and
+        size, the sub-step's matrices and gap rows (:meth:`_stack_for`) and each tyre's
+        ``(pos, road, gap0, airborne)`` for the test of a sub-step's end."""
+        stacks = self._stacks
+        key = (dt, mode, "plan")
+        plan = stacks.get(key)
+        if plan is None:
+            n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
+            h = dt / n
+            M, G = self._stack_for(h, mode)
+            bounds = tuple((pos, road, gap0, air)
+                           for (pos, _, road, gap0), air in zip(self.contacts, mode, strict=True))
+            plan = (n, h, M, G, bounds)
+            if len(stacks) > 64:  # variable step sizes: keep the cache bounded
+                stacks.clear()
+            stacks[key] = plan
+        return plan
+
     def _step_lift_off(self, x, u, dt: float):
         """State after ``dt`` with the held inputs ``u``, every contact change located."""
-        stacks = self._stacks
-        n = stacks.get(dt)  # the sub-step count of a step size, beside its (h, mode) stacks
-        if n is None:
-            n = lift_off_substeps(dt, self.detect_dt, self.MAX_SUBSTEPS)
-            if len(stacks) > 64:
-                stacks.clear()
-            stacks[dt] = n
-        h = dt / n
-        contacts = self.contacts
-        mode = mode_of(contacts, x, u)
+        mode = mode_of(self.contacts, x, u)
+        n, h, M, G, bounds = self._plan(dt, mode)
+        end, sampled = self._end, self._sampled
+        v = self._mode_inputs(u, mode)
         resolves = switches = 0
-        v = None  # the mode's inputs, matrices and boundaries: set again after a mode change
         for _ in range(n):
-            if v is None:
-                v = self._mode_inputs(u, mode)
-                M, G = self._stack_for(h, mode)
-                bounds = [(pos, road, gap0, air)
-                          for (pos, _, road, gap0), air in zip(contacts, mode, strict=True)]
-            new = self._end(M, x, v)
+            new = end(M, x, v)
             crossed = False  # a tyre beyond its boundary at all at the end (gap(), inline)
             for pos, road, gap0, air in bounds:
                 g = new[pos] - u[road] - gap0
                 if (g < 0.0) if air else (g > 0.0):
                     crossed = True
                     break
-            if crossed or self._sampled(G, x, v):
+            if crossed or sampled(G, x, v):
                 resolves += 1
                 if resolves > self.MAX_RESOLVES:
                     raise WorkLimitError(too_many_resolves(self.MAX_RESOLVES, dt))
@@ -220,7 +227,9 @@ class LiftOffStepping:
                 switches += k
                 if switches > self.MAX_SWITCHES:
                     raise WorkLimitError(too_many_switches(self.MAX_SWITCHES, dt))
-                v = None
+                # the new mode's inputs, matrices and boundaries (the sub-step size stays)
+                _, _, M, G, bounds = self._plan(dt, mode)
+                v = self._mode_inputs(u, mode)
             x = new
         return x
 
