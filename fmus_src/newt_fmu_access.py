@@ -6,15 +6,12 @@ cost of ``getattr``/``setattr`` calls per variable."""
 from __future__ import annotations
 
 import keyword
-import operator
 
 
 def getter(names):
-    """``obj -> tuple`` of the attributes ``names`` (``attrgetter`` returns a bare value for
-    one name)."""
-    if len(names) > 1:
-        return operator.attrgetter(*names)
-    return lambda obj, _n=tuple(names): tuple(getattr(obj, n) for n in _n)
+    """``obj -> tuple`` of the attributes ``names``, compiled (the snapshot of a step's outputs,
+    every variable of an FMU state): :func:`accessor` ``"tuple"``."""
+    return accessor("tuple", names)
 
 
 # a master passes the same few reference lists every step; a host that passes ever new ones
@@ -26,10 +23,11 @@ _ACCESSORS: dict = {}
 
 
 def accessor(kind: str, names):
-    """``get(obj) -> [obj.a, obj.b, ..]`` or ``set(obj, values)`` (``obj.a, obj.b, .. = values``)
-    of the attributes ``names``, compiled once: attribute loads and stores in bytecode cost a
-    fraction of ``getattr``/``setattr`` calls. Names that are not identifiers go through
-    ``getattr``/``setattr``."""
+    """``get(obj) -> [obj.a, obj.b, ..]`` (kind ``"get"``), ``get(obj) -> (obj.a, obj.b, ..)``
+    (``"tuple"``) or ``set(obj, values)`` (``obj.a, obj.b, .. = values``, ``"set"``) of the
+    attributes ``names``, compiled once: attribute loads and stores in bytecode cost a fraction
+    of ``getattr``/``setattr`` calls (or of ``operator.attrgetter``, which looks each name up
+    generically). Names that are not identifiers go through ``getattr``/``setattr``."""
     names = tuple(names)
     fn = _ACCESSORS.get((kind, names))
     if fn is not None:
@@ -38,17 +36,21 @@ def accessor(kind: str, names):
         if kind == "get":
             def fn(obj, _names=names):
                 return [getattr(obj, n) for n in _names]
+        elif kind == "tuple":
+            def fn(obj, _names=names):
+                return tuple(getattr(obj, n) for n in _names)
         else:
             def fn(obj, values, _names=names):
                 for n, v in zip(_names, values, strict=True):
                     setattr(obj, n, v)
     else:
         attrs = ", ".join(f"obj.{n}" for n in names)
-        source = (f"def get(obj):\n    return [{attrs}]\n" if kind == "get" else
-                  f"def set(obj, values):\n    {attrs}, = values\n")
+        source = {"get": f"def fn(obj):\n    return [{attrs}]\n",
+                  "tuple": f"def fn(obj):\n    return ({attrs},)\n",
+                  "set": f"def fn(obj, values):\n    {attrs}, = values\n"}[kind]
         namespace: dict = {}
         exec(compile(source, f"<newt_fmu_base {kind}>", "exec"), {}, namespace)
-        fn = namespace[kind]
+        fn = namespace["fn"]
     fn.names = names
     return bounded_store(_ACCESSORS, (kind, names), fn)
 

@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import json
 import math
-import operator
 import sys
 from abc import abstractmethod
 from typing import Sequence
@@ -155,10 +154,9 @@ class NewtFmuBase(Fmi2Slave):
         # PythonFMU passed as a negative int (>= 2**31) is a KeyError, never a wrapped index
         n = len(cls.VARIABLES)
         self._names_all = tuple(names)
-        # one C call for every value: fmi2GetFMUstate runs once per macro step under a master
-        # that can roll back (orchestrator --tolerance), and a list of getattr is much slower
-        get_all = operator.attrgetter(*names)
-        self._get_all = get_all if len(names) > 1 else (lambda obj: (get_all(obj),))
+        # every value in one compiled read: fmi2GetFMUstate runs once per macro step under a
+        # master that can roll back (orchestrator --tolerance)
+        self._get_all = getter(names)
 
         def table(ok):
             return {t: {i: v.name for i, v in enumerate(cls.VARIABLES) if v.type == t and ok(v)}

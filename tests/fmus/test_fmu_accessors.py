@@ -101,6 +101,46 @@ def test_accessor_of_names_that_are_not_identifiers():
     assert [getattr(obj, n) for n in names] == [1.0, 2.0, 3.0, 4.0]
     assert newt_fmu_access.accessor("get", names)(obj) == [1.0, 2.0, 3.0, 4.0]
     assert newt_fmu_access.accessor("get", [])(obj) == []
+    assert newt_fmu_access.getter(names)(obj) == (1.0, 2.0, 3.0, 4.0)
+
+
+@pytest.mark.parametrize("names", [["y_v"], ["y_v", "a_v", "contact"], [], ["plain", "a.b"]],
+                         ids=["one", "several", "none", "mixed"])
+def test_getter_is_the_tuple_of_getattr(names):
+    """The compiled snapshot reader (outputs before a step, every variable of an FMU state) is
+    ``tuple(getattr(obj, n) for n in names)``: the same objects, in order, a tuple even of
+    one or no name; a missing attribute raises AttributeError as getattr does."""
+    obj = SimpleNamespace(**{n: object() for n in names})
+    got = newt_fmu_access.getter(names)(obj)
+    assert type(got) is tuple
+    assert len(got) == len(names)
+    assert all(g is getattr(obj, n) for g, n in zip(got, names, strict=True))
+    if names:
+        with pytest.raises(AttributeError):
+            newt_fmu_access.getter(names)(SimpleNamespace())
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
+def test_a_failed_step_restores_every_output(cls, tmp_path):
+    """Outputs written by a step that fails half-way are restored from the snapshot taken
+    before it (and the state is the one before): the next good step from there equals a step
+    on an instance that never failed."""
+    s, ref = _stepping(cls, tmp_path), _stepping(cls, tmp_path)
+    outs = s._out_all
+    assert s.do_step(s._t, 1e-3) and ref.do_step(ref._t, 1e-3)
+    before = [getattr(s, n) for n in outs]
+    evaluate = s._evaluate
+
+    def half_then_fail():
+        for n in outs:
+            setattr(s, n, float("nan"))
+        raise ArithmeticError("injected")
+    s._evaluate = half_then_fail
+    assert not s.do_step(s._t, 1e-3)
+    assert [getattr(s, n) for n in outs] == before
+    s._evaluate = evaluate
+    assert s.do_step(s._t, 1e-3) and ref.do_step(ref._t, 1e-3)
+    assert [getattr(s, n) for n in outs] == [getattr(ref, n) for n in outs]
 
 
 def _build_counter(s, monkeypatch):
