@@ -91,7 +91,12 @@ def violation(c: Contact, x, u, airborne: bool) -> float:
 class GapRows(tuple):
     """The gap rows of :func:`gap_rows` with ``test(*x, *v)``: True if a row is beyond its limit
     (the rows compiled into one expression, constants inlined and summed left to right, so the
-    test costs what a hand-unrolled one does)."""
+    test costs what a hand-unrolled one does).
+
+    The rows of one sub-step differ little (the samples are a fraction of it apart), so the
+    test first evaluates :func:`screen`'s bound, a third of the work, which proves every row
+    below its limit in floating point while the tyre is clear of its boundary; only where it
+    cannot are the rows summed. Either way ``test`` is the rows' own answer, bit for bit."""
 
     def __new__(cls, rows, n: int):
         self = super().__new__(cls, rows)
@@ -99,9 +104,48 @@ class GapRows(tuple):
         terms = " or ".join(
             "(" + " + ".join(f"({r[j]!r}) * z{j}" for j in range(n)) + f") > ({r[n]!r})"
             for r in rows)
-        self.test = eval(f"lambda {names}: {terms or 'False'}",  # our own floats only
+        bound = screen(rows, n)
+        body = f"not ({bound}) and ({terms})" if bound and terms else terms or "False"
+        self.test = eval(f"lambda {names}: {body}",  # our own floats only
                          {"__builtins__": {}, "inf": math.inf, "nan": math.nan})
         return self
+
+
+#: relative slack of :func:`screen`'s bound, far above the rounding it must cover (about 1e-15)
+SCREEN_SLACK = 1e-12
+
+
+def screen(rows, n: int) -> str:
+    """An expression in ``z0 .. z{n-1}`` that is True only if every row's left-to-right float sum
+    ``s_k = r_k0 z0 + .. + r_k(n-1) z(n-1)`` is below its limit (so no row is beyond it), or ``""``
+    (no bound: non-finite coefficients, no rows).
+
+    With ``c_j`` the middle of column j's range, ``D_j`` its half-width and ``A_j = max_k |r_kj|``:
+    ``s_k <= c.z + sum_j D_j |z_j| + gamma_n sum_j A_j |z_j|`` (``gamma_n ~ n 2**-53``, the rounding
+    of a sum of n products). The bound sums ``c.z + sum_j E_j |z_j|`` with
+    ``E_j = D_j (1 + slack) + slack A_j``: the slack's ``1e-12 sum_j A_j |z_j|`` covers that
+    rounding and the bound's own (under 1e-14 of the same sum) many times, so a computed bound
+    below the least limit proves ``s_k < lim_k`` for every k. It is used only while
+    ``sum_j E_j |z_j| < 1e295``: then no product ``r_kj z_j`` (at most ``1e12 E_j |z_j|``) nor any
+    partial sum of a row can overflow. A NaN or infinite ``z`` makes the bound NaN or infinite,
+    never below its limits: the rows decide then."""
+    if not rows:
+        return ""
+    cols = list(zip(*rows, strict=True))
+    c, e = [], []
+    for j in range(n):
+        lo, hi = min(cols[j]), max(cols[j])
+        mid = 0.5 * (lo + hi)
+        d = max(abs(r - mid) for r in cols[j])
+        a = max(abs(lo), abs(hi))
+        c.append(mid)
+        e.append(d * (1.0 + SCREEN_SLACK) + SCREEN_SLACK * a)
+    limit = min(cols[n])
+    if not all(map(math.isfinite, c + e + [limit])):
+        return ""
+    centre = " + ".join(f"({c[j]!r}) * z{j}" for j in range(n))
+    spread = " + ".join(f"({e[j]!r}) * (z{j} if z{j} >= 0.0 else -z{j})" for j in range(n))
+    return f"(q := ({spread})) < 1e295 and ({centre}) + q < ({limit!r})"
 
 
 def gap_rows(contacts: Sequence[Contact], mode, A_s, B_s, samples: int,

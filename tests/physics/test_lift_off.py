@@ -65,3 +65,67 @@ def test_half_vehicle_gap_rows_are_the_exact_flow():
             assert lim == sign * d.contacts[i].gap0 + d.GAP_TOL
             assert G.test(*x, *v) == any(
                 float(np.dot(row[:-1], np.concatenate([x, v]))) > row[-1] for row in G)
+
+
+def _rows_beyond(G, z):
+    """The reference answer of ``G.test``: a row's products summed left to right in floats,
+    compared with its limit."""
+    for *r, lim in G:
+        acc = r[0] * z[0]
+        for j in range(1, len(r)):
+            acc = acc + r[j] * z[j]
+        if acc > lim:
+            return True
+    return False
+
+
+def _gap_row_sets():
+    q = qc.Discretisation(QP, 1e-3, tyre_lift_off=True, N_t0=N_T0)
+    h = hv.Discretisation(HP, 1e-3, tyre_lift_off=True)
+    for step in (1e-3, 0.5e-3, 1e-4, 1e-2):
+        for mode in ((False,), (True,)):
+            yield "quarter car", q._stack_for(step, mode)[1], 4
+        for mode in ((False, False), (True, False), (False, True), (True, True)):
+            yield "half vehicle", h._stack_for(step, mode)[1], 8
+
+
+def test_the_screened_gap_test_is_the_rows_answer():
+    """``GapRows.test`` evaluates lift_off.screen's bound before the rows: over random states and
+    inputs of the models' magnitudes, of extreme ones, with NaN and infinities, and placed on a
+    row's limit to the last few ulps (where the rows' rounding decides), it answers what the rows
+    summed left to right answer; the bound proves "below" for most states clear of the boundary
+    and never where a row is beyond."""
+    rng = np.random.default_rng(20261222)
+    screened = boundary = 0
+    for name, G, n in _gap_row_sets():
+        width = len(G[0]) - 1
+        bound = eval(f"lambda {', '.join(f'z{j}' for j in range(width))}: "  # noqa: S307
+                     f"{lift_off.screen(G, width)}", {"__builtins__": {}})
+        scale = np.concatenate([np.full(n // 2, 0.01), np.full(n - n // 2, 0.5),
+                                np.full(width - n, 300.0)])
+        cases = [rng.normal(size=width) * scale for _ in range(300)]
+        cases += [rng.normal(size=width) * 10.0 ** rng.uniform(-8, 8, size=width)
+                  for _ in range(100)]
+        for z in cases[:100]:   # onto the limit of the row nearest to it, then a few ulps off
+            *r, lim = G[int(np.argmax([float(np.dot(row[:-1], z)) - row[-1] for row in G]))]
+            pos = int(np.argmax(np.abs(r)))
+            z = z.copy()
+            z[pos] += (lim - float(np.dot(r, z))) / r[pos]
+            for k in range(-4, 5):
+                w = z.copy()
+                w[pos] = z[pos] + k * np.spacing(z[pos])
+                cases.append(w)
+                boundary += 1
+        for bad in (np.nan, np.inf, -np.inf):
+            for j in range(width):
+                w = cases[j].copy()
+                w[j] = bad
+                cases.append(w)
+        for z in cases:
+            zs = [float(v) for v in z]
+            want = _rows_beyond(G, zs)
+            assert G.test(*zs) == want, (name, zs)
+            if bound(*zs):
+                screened += 1
+                assert not want, (name, zs)
+    assert boundary > 1000 and screened > 1000, (boundary, screened)
