@@ -22,18 +22,22 @@ CACHE_MAX = 256
 _ACCESSORS: dict = {}
 
 
-def accessor(kind: str, names):
-    """``get(obj) -> [obj.a, obj.b, ..]`` (kind ``"get"``), ``get(obj) -> (obj.a, obj.b, ..)``
-    (``"tuple"``) or ``set(obj, values)`` (``obj.a, obj.b, .. = values``, ``"set"``) of the
-    attributes ``names``, compiled once: attribute loads and stores in bytecode cost a fraction
-    of ``getattr``/``setattr`` calls (or of ``operator.attrgetter``, which looks each name up
-    generically). Names that are not identifiers go through ``getattr``/``setattr``."""
+def accessor(kind: str, names, conv=None):
+    """``get(obj) -> [obj.a, obj.b, ..]`` (kind ``"get"``; ``[conv(obj.a), ..]`` with a
+    ``conv``), ``get(obj) -> (obj.a, obj.b, ..)`` (``"tuple"``) or ``set(obj, values)``
+    (``obj.a, obj.b, .. = values``, ``"set"``) of the attributes ``names``, compiled once:
+    attribute loads and stores in bytecode cost a fraction of ``getattr``/``setattr`` calls (or
+    of ``operator.attrgetter``, which looks each name up generically). Names that are not
+    identifiers go through ``getattr``/``setattr``."""
     names = tuple(names)
-    fn = _ACCESSORS.get((kind, names))
+    fn = _ACCESSORS.get((kind, names, conv))
     if fn is not None:
         return fn
     if not all(n.isidentifier() and not keyword.iskeyword(n) for n in names) or not names:
-        if kind == "get":
+        if kind == "get" and conv is not None:
+            def fn(obj, _names=names):
+                return [conv(getattr(obj, n)) for n in _names]
+        elif kind == "get":
             def fn(obj, _names=names):
                 return [getattr(obj, n) for n in _names]
         elif kind == "tuple":
@@ -44,15 +48,15 @@ def accessor(kind: str, names):
                 for n, v in zip(_names, values, strict=True):
                     setattr(obj, n, v)
     else:
-        attrs = ", ".join(f"obj.{n}" for n in names)
+        attrs = ", ".join(f"obj.{n}" if conv is None else f"conv(obj.{n})" for n in names)
         source = {"get": f"def fn(obj):\n    return [{attrs}]\n",
                   "tuple": f"def fn(obj):\n    return ({attrs},)\n",
                   "set": f"def fn(obj, values):\n    {attrs}, = values\n"}[kind]
         namespace: dict = {}
-        exec(compile(source, f"<newt_fmu_base {kind}>", "exec"), {}, namespace)
+        exec(compile(source, f"<newt_fmu_base {kind}>", "exec"), {"conv": conv}, namespace)
         fn = namespace["fn"]
     fn.names = names
-    return bounded_store(_ACCESSORS, (kind, names), fn)
+    return bounded_store(_ACCESSORS, (kind, names, conv), fn)
 
 
 def bounded_store(table: dict, key, value):

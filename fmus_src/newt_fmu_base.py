@@ -173,6 +173,7 @@ class NewtFmuBase(Fmi2Slave):
         # reads them all (get), the names to write (set; cleared when the settable set changes)
         self._real_getters = {}
         self._real_setters = {}
+        self._typed_getters = {}  # (type, references) -> compiled getter with the conversion
         self._outputs = tuple(v.name for v in cls.VARIABLES
                               if v.causality in ("output", "calculatedParameter")
                               and v.type == "Real")
@@ -465,11 +466,15 @@ class NewtFmuBase(Fmi2Slave):
     def _get_typed(self, vrs, vtype, conv):
         if self._dirty:
             self._refresh(vtype)
-        names = self._get_names[vtype]
-        try:
-            return [conv(getattr(self, names[vr])) for vr in vrs]
-        except KeyError:
-            return self._bad_access(vrs, vtype, False, _zero(vtype))
+        key = (vtype, tuple(vrs))
+        get = self._typed_getters.get(key)
+        if get is None:
+            names = self._get_names[vtype]
+            if not all(vr in names for vr in key[1]):
+                return self._bad_access(vrs, vtype, False, _zero(vtype))
+            get = bounded_store(self._typed_getters, key,
+                                accessor("get", [names[vr] for vr in key[1]], conv))
+        return get(self)
 
     def _set_typed(self, vrs, values, vtype, conv):
         names = self._set_names[vtype]

@@ -12,12 +12,16 @@ from __future__ import annotations
 import random
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 import newt_fmu_access
 from newt_fmu_front_kinematics import FrontKinematics
+from newt_fmu_gyro_stabilizer import GyroStabilizer
+from newt_fmu_half_vehicle_body import HalfVehicleBody
 from newt_fmu_quarter_car import QuarterCar
 from newt_fmu_rigid_longitudinal import RigidLongitudinal
+from newt_fmu_road_profile import RoadProfile
 
 CLASSES = [QuarterCar, FrontKinematics, RigidLongitudinal]
 
@@ -55,6 +59,42 @@ def test_real_get_set_equal_the_plain_attribute_path(cls, tmp_path):
         assert s.get_real(got) == [getattr(s, names[vr]) for vr in got]
         assert isinstance(s.get_real(got), list)
     assert s._error is None
+
+
+@pytest.mark.parametrize("cls", [QuarterCar, RoadProfile, HalfVehicleBody, GyroStabilizer],
+                         ids=lambda c: c.__name__)
+def test_typed_gets_equal_the_plain_attribute_path(cls, tmp_path):
+    """Integer, Boolean and String gets (compiled per list of references, the conversion in the
+    compiled read) give ``[conv(getattr(...))]`` for random lists; a list with a reference of
+    another type is refused as before: one fill value per reference, the error latched."""
+    s = _stepping(cls, tmp_path)
+    rng = random.Random(11)
+    names = [v.name for v in cls.VARIABLES]
+    kinds = {"Integer": (s.get_integer, int), "Boolean": (s.get_boolean, bool),
+             "String": (s.get_string, str)}
+    seen = 0
+    for vtype, (get, conv) in kinds.items():
+        refs = _typed_refs(cls, vtype)
+        for _ in range(50 if refs else 0):
+            vrs = [rng.choice(refs) for _ in range(rng.randint(1, 4))]
+            got = get(vrs)
+            assert got == [conv(getattr(s, names[vr])) for vr in vrs]
+            assert all(type(g) is conv for g in got)
+            seen += 1
+    assert seen and s._error is None
+    # a model may hold numpy scalars: the FMI value is still the plain type
+    foreign = {"Integer": np.int64(3), "Boolean": np.bool_(True), "String": np.str_("x")}
+    for vtype, (get, conv) in kinds.items():
+        for vr in _typed_refs(cls, vtype):
+            setattr(s, names[vr], foreign[vtype])
+            (got,) = get([vr])
+            assert type(got) is conv and got == conv(foreign[vtype])
+    real = _refs(cls, lambda v: True)[0]
+    assert s.get_boolean([real]) == [False] and s._error is not None
+
+
+def _typed_refs(cls, vtype):
+    return [i for i, v in enumerate(cls.VARIABLES) if v.type == vtype]
 
 
 def test_set_real_other_sequences_and_length_mismatch_as_zip(tmp_path):
