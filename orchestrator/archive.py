@@ -16,7 +16,9 @@ names, where unzip tools differ in which copy they keep.
 """
 
 import hashlib
+import os
 import stat
+import time
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -194,13 +196,34 @@ def read_member(zf, name, archive, limit=MAX_XML_BYTES):
     return data
 
 
+# digests of this process's files by identity: a study opens its SSP once per run, and hashing
+# a few MB of archive each time was most of what opening it cost
+_DIGESTS: dict = {}
+_DIGESTS_MAX = 1024
+# a file changed this recently is hashed every time: file times tick coarsely (a few ms on
+# Linux), so two writes inside one tick could leave the same times (git's "racy" entries)
+_SETTLED_NS = 2_000_000_000
+
+
 def sha256_file(path):
-    """Hex SHA-256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    """Hex SHA-256 of a file. Kept for the process while the file's device, inode, size, mtime
+    and ctime are those it had when it was hashed, if its last change was over two seconds
+    before: every later write or rename then moves its ctime (on POSIX; no user can set it
+    back)."""
+    st = os.stat(path)
+    key = (os.fspath(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    digest = _DIGESTS.get(key)
+    if digest is None:
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+        digest = h.hexdigest()
+        if max(st.st_mtime_ns, st.st_ctime_ns) < time.time_ns() - _SETTLED_NS:
+            if len(_DIGESTS) >= _DIGESTS_MAX:
+                _DIGESTS.clear()
+            _DIGESTS[key] = digest
+    return digest
 
 
 def sha256_tree(folder):
