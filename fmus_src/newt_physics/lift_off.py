@@ -30,6 +30,7 @@ share ``fmus_native/lib/newt_lift_off.c``, the same algorithm float for float.
 from __future__ import annotations
 
 import math
+import types
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -96,18 +97,19 @@ class GapRows(tuple):
     The rows of one sub-step differ little (the samples are a fraction of it apart), so the
     test first evaluates :func:`screen`'s bound, a third of the work, which proves every row
     below its limit in floating point while the tyre is clear of its boundary; only where it
-    cannot are the rows summed. Either way ``test`` is the rows' own answer, bit for bit."""
+    cannot are the rows summed. Either way ``test`` is the rows' own answer, bit for bit.
+
+    A new sub-step size (an error-controlled master chooses one nearly every step) needs new
+    rows: the expression is compiled once per shape with placeholder constants, and each set of
+    rows gets a copy of that code with its own constants in their place."""
 
     def __new__(cls, rows, n: int):
         self = super().__new__(cls, rows)
-        names = ", ".join(f"z{j}" for j in range(n))
-        terms = " or ".join(
-            "(" + " + ".join(f"({r[j]!r}) * z{j}" for j in range(n)) + f") > ({r[n]!r})"
-            for r in rows)
-        bound = screen(rows, n)
-        body = f"not ({bound}) and ({terms})" if bound and terms else terms or "False"
-        self.test = eval(f"lambda {names}: {body}",  # our own floats only
-                         {"__builtins__": {}, "inf": math.inf, "nan": math.nan})
+        bound = _screen_values(rows, n)
+        values = [v for r in rows for v in r]
+        if bound is not None:
+            values += [*bound[0], *bound[1], bound[2]]
+        self.test = _compiled_test(len(rows), n, bound is not None, values)
         return self
 
 
@@ -115,22 +117,10 @@ class GapRows(tuple):
 SCREEN_SLACK = 1e-12
 
 
-def screen(rows, n: int) -> str:
-    """An expression in ``z0 .. z{n-1}`` that is True only if every row's left-to-right float sum
-    ``s_k = r_k0 z0 + .. + r_k(n-1) z(n-1)`` is below its limit (so no row is beyond it), or ``""``
-    (no bound: non-finite coefficients, no rows).
-
-    With ``c_j`` the middle of column j's range, ``D_j`` its half-width and ``A_j = max_k |r_kj|``:
-    ``s_k <= c.z + sum_j D_j |z_j| + gamma_n sum_j A_j |z_j|`` (``gamma_n ~ n 2**-53``, the rounding
-    of a sum of n products). The bound sums ``c.z + sum_j E_j |z_j|`` with
-    ``E_j = D_j (1 + slack) + slack A_j``: the slack's ``1e-12 sum_j A_j |z_j|`` covers that
-    rounding and the bound's own (under 1e-14 of the same sum) many times, so a computed bound
-    below the least limit proves ``s_k < lim_k`` for every k. It is used only while
-    ``sum_j E_j |z_j| < 1e295``: then no product ``r_kj z_j`` (at most ``1e12 E_j |z_j|``) nor any
-    partial sum of a row can overflow. A NaN or infinite ``z`` makes the bound NaN or infinite,
-    never below its limits: the rows decide then."""
+def _screen_values(rows, n: int):
+    """``(c, e, limit)`` of :func:`screen`'s bound, or None (non-finite coefficients, no rows)."""
     if not rows:
-        return ""
+        return None
     cols = list(zip(*rows, strict=True))
     c, e = [], []
     for j in range(n):
@@ -142,7 +132,65 @@ def screen(rows, n: int) -> str:
         e.append(d * (1.0 + SCREEN_SLACK) + SCREEN_SLACK * a)
     limit = min(cols[n])
     if not all(map(math.isfinite, c + e + [limit])):
+        return None
+    return c, e, limit
+
+
+def _test_source(n_rows: int, n: int, screened: bool, const) -> str:
+    """The lambda of ``GapRows.test`` for ``n_rows`` rows of ``n`` coefficients and a limit, with
+    :func:`screen`'s bound in front if ``screened``; ``const()`` spells the next constant, in the
+    order rows (coefficients, limit), then the bound's c, e and limit."""
+    names = ", ".join(f"z{j}" for j in range(n))
+    terms = " or ".join(
+        "(" + " + ".join(f"({const()}) * z{j}" for j in range(n)) + f") > ({const()})"
+        for _ in range(n_rows))
+    if screened and terms:
+        centre = " + ".join(f"({const()}) * z{j}" for j in range(n))
+        spread = " + ".join(f"({const()}) * (z{j} if z{j} >= 0.0 else -z{j})" for j in range(n))
+        terms = f"not ((q := ({spread})) < 1e295 and ({centre}) + q < ({const()})) and ({terms})"
+    return f"lambda {names}: {terms or 'False'}"
+
+
+_PLACEHOLDER = 1.0e6  # the k-th constant of a template is 1e6 + k (none of 0.0, 1e295)
+_TEMPLATES: dict = {}  # (rows, n, screened) -> (code of the lambda, number of constants)
+
+
+def _compiled_test(n_rows: int, n: int, screened: bool, values):
+    """The test function of this shape with ``values`` as its constants (see :class:`GapRows`)."""
+    key = (n_rows, n, screened)
+    hit = _TEMPLATES.get(key)
+    if hit is None:
+        count = iter(range(1 << 30))
+        source = _test_source(n_rows, n, screened, lambda: repr(_PLACEHOLDER + next(count)))
+        outer = compile(source, "<lift_off gap rows>", "eval")
+        code = next(k for k in outer.co_consts if isinstance(k, type(outer)))
+        hit = _TEMPLATES[key] = (code, next(count))
+    code, k = hit
+    if len(values) != k:
+        raise ValueError(f"{len(values)} constants for a gap test of {k}")
+    real = {_PLACEHOLDER + i: v for i, v in enumerate(values)}
+    consts = tuple(real.get(c, c) if type(c) is float else c for c in code.co_consts)
+    return types.FunctionType(code.replace(co_consts=consts), {"__builtins__": {}})
+
+
+def screen(rows, n: int) -> str:
+    """An expression in ``z0 .. z{n-1}`` that is True only if every row's left-to-right float sum
+    ``s_k = r_k0 z0 + .. + r_k(n-1) z(n-1)`` is below its limit (so no row is beyond it), or ``""``
+    (no bound: non-finite coefficients, no rows). ``GapRows.test`` evaluates it first.
+
+    With ``c_j`` the middle of column j's range, ``D_j`` its half-width and ``A_j = max_k |r_kj|``:
+    ``s_k <= c.z + sum_j D_j |z_j| + gamma_n sum_j A_j |z_j|`` (``gamma_n ~ n 2**-53``, the rounding
+    of a sum of n products). The bound sums ``c.z + sum_j E_j |z_j|`` with
+    ``E_j = D_j (1 + slack) + slack A_j``: the slack's ``1e-12 sum_j A_j |z_j|`` covers that
+    rounding and the bound's own (under 1e-14 of the same sum) many times, so a computed bound
+    below the least limit proves ``s_k < lim_k`` for every k. It is used only while
+    ``sum_j E_j |z_j| < 1e295``: then no product ``r_kj z_j`` (at most ``1e12 E_j |z_j|``) nor any
+    partial sum of a row can overflow. A NaN or infinite ``z`` makes the bound NaN or infinite,
+    never below its limits: the rows decide then."""
+    bound = _screen_values(rows, n)
+    if bound is None:
         return ""
+    c, e, limit = bound
     centre = " + ".join(f"({c[j]!r}) * z{j}" for j in range(n))
     spread = " + ".join(f"({e[j]!r}) * (z{j} if z{j} >= 0.0 else -z{j})" for j in range(n))
     return f"(q := ({spread})) < 1e295 and ({centre}) + q < ({limit!r})"
