@@ -29,6 +29,7 @@ share ``fmus_native/lib/newt_lift_off.c``, the same algorithm float for float.
 
 from __future__ import annotations
 
+import itertools
 import math
 import types
 from typing import NamedTuple, Sequence
@@ -145,10 +146,15 @@ def _test_source(n_rows: int, n: int, screened: bool, const) -> str:
         "(" + " + ".join(f"({const()}) * z{j}" for j in range(n)) + f") > ({const()})"
         for _ in range(n_rows))
     if screened and terms:
-        centre = " + ".join(f"({const()}) * z{j}" for j in range(n))
-        spread = " + ".join(f"({const()}) * (z{j} if z{j} >= 0.0 else -z{j})" for j in range(n))
-        terms = f"not ((q := ({spread})) < 1e295 and ({centre}) + q < ({const()})) and ({terms})"
+        terms = f"not ({_bound_source(n, const)}) and ({terms})"
     return f"lambda {names}: {terms or 'False'}"
+
+
+def _bound_source(n: int, const) -> str:
+    """:func:`screen`'s expression; ``const()`` spells its constants: c, then e, then the limit."""
+    centre = " + ".join(f"({const()}) * z{j}" for j in range(n))
+    spread = " + ".join(f"({const()}) * (z{j} if z{j} >= 0.0 else -z{j})" for j in range(n))
+    return f"(q := ({spread})) < 1e295 and ({centre}) + q < ({const()})"
 
 
 _PLACEHOLDER = 1.0e6  # the k-th constant of a template is 1e6 + k (none of 0.0, 1e295)
@@ -160,7 +166,7 @@ def _compiled_test(n_rows: int, n: int, screened: bool, values):
     key = (n_rows, n, screened)
     hit = _TEMPLATES.get(key)
     if hit is None:
-        count = iter(range(1 << 30))
+        count = itertools.count()
         source = _test_source(n_rows, n, screened, lambda: repr(_PLACEHOLDER + next(count)))
         outer = compile(source, "<lift_off gap rows>", "eval")
         code = next(k for k in outer.co_consts if isinstance(k, type(outer)))
@@ -191,9 +197,8 @@ def screen(rows, n: int) -> str:
     if bound is None:
         return ""
     c, e, limit = bound
-    centre = " + ".join(f"({c[j]!r}) * z{j}" for j in range(n))
-    spread = " + ".join(f"({e[j]!r}) * (z{j} if z{j} >= 0.0 else -z{j})" for j in range(n))
-    return f"(q := ({spread})) < 1e295 and ({centre}) + q < ({limit!r})"
+    values = iter([*c, *e, limit])
+    return _bound_source(n, lambda: repr(next(values)))
 
 
 def gap_rows(contacts: Sequence[Contact], mode, A_s, B_s, samples: int,
